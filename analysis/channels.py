@@ -1,0 +1,281 @@
+"""Incongruent stimuli: do answers follow the face, the voice or neither (section 3)?"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+import statsmodels.api as sm
+import statsmodels.formula.api as smf
+from scipy import stats
+from statsmodels.tools.sm_exceptions import ConvergenceWarning
+
+from analysis.errors import AnalysisInputError
+from analysis.multiple import adjust_p
+
+EXACT_MAX_PARTICIPANTS = 16
+
+
+def incongruent_answers(df: pd.DataFrame, *, audio: str, visual: str) -> pd.DataFrame:
+    """Keep the answers to incongruent stimuli and mark which channel each follows.
+
+    Parameters
+    ----------
+    df : DataFrame
+    audio, visual : str
+        Factor columns.
+
+    Returns
+    -------
+    DataFrame
+        The incongruent rows with added 0/1 columns ``follow_visual``, ``follow_audio``,
+        ``follow_neither`` and ``score`` (+1 face, -1 voice, 0 neither).
+    """
+    a = df[audio].astype(str)
+    v = df[visual].astype(str)
+    inc = df.loc[a != v].copy()
+    resp = inc["response"].astype(str)
+    inc["follow_visual"] = (resp == v[inc.index]).astype(int)
+    inc["follow_audio"] = (resp == a[inc.index]).astype(int)
+    inc["follow_neither"] = 1 - inc["follow_visual"] - inc["follow_audio"]
+    inc["score"] = inc["follow_visual"] - inc["follow_audio"]
+    return inc
+
+
+def following_by_participant(inc: pd.DataFrame, *, participant: str = "participant",
+                             audio: str = "audio", visual: str = "visual") -> pd.DataFrame:
+    """Compute pV, pA, pO and D = pV - pA per participant and incongruent pair.
+
+    Parameters
+    ----------
+    inc : DataFrame
+        Output of :func:`incongruent_answers`.
+    participant, audio, visual : str
+        Column names.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``audio, visual, participant, n, pV, pA, pO, D``.
+    """
+    grouped = inc.groupby([audio, visual, participant], observed=True, sort=True)
+    out = grouped[["follow_visual", "follow_audio", "follow_neither"]].mean()
+    out.columns = ["pV", "pA", "pO"]
+    out.insert(0, "n", grouped.size())
+    out["D"] = out["pV"] - out["pA"]
+    out = out.reset_index()
+    return out.rename(columns={audio: "audio", visual: "visual"})
+
+
+def sign_flip_test(x: np.ndarray, *, n_resamples: int = 9999,
+                   rng: np.random.Generator) -> tuple[float, str]:
+    """Test mean(x) = 0 by flipping signs: exact up to 16 values, Monte Carlo beyond.
+
+    Parameters
+    ----------
+    x : ndarray
+        One value per participant.
+    n_resamples : int
+        Monte Carlo resamples when the exact enumeration is too large.
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    p : float
+        Two-sided p = share of sign patterns with abs(mean) >= the observed one.
+    method : str
+        ``exact (2^n)`` or ``Monte Carlo (B)``.
+
+    Examples
+    --------
+    >>> sign_flip_test(np.array([1.0, 2.0, 3.0]), rng=np.random.default_rng(0))
+    (0.25, 'exact (2^3)')
+    """
+    x = np.asarray(x, dtype=float)
+    x = x[~np.isnan(x)]
+    n = len(x)
+    if n == 0:
+        return float("nan"), "no participants"
+    observed = abs(x.mean())
+    tolerance = 1e-12 * max(1.0, observed)
+    if n <= EXACT_MAX_PARTICIPANTS:
+        signs = 1 - 2 * ((np.arange(2**n)[:, None] >> np.arange(n)) & 1)
+        means = np.abs(signs @ x) / n
+        return float(np.mean(means >= observed - tolerance)), f"exact (2^{n})"
+    hits = 0
+    for start in range(0, n_resamples, 1000):
+        size = min(1000, n_resamples - start)
+        signs = rng.choice(np.array([-1.0, 1.0]), size=(size, n))
+        hits += int(np.sum(np.abs(signs @ x) / n >= observed - tolerance))
+    return (1 + hits) / (n_resamples + 1), f"Monte Carlo ({n_resamples})"
+
+
+def _bootstrap_mean_ci(x: np.ndarray, n_bootstrap: int,
+                       rng: np.random.Generator) -> tuple[float, float]:
+    if len(x) < 2 or n_bootstrap == 0:
+        return float("nan"), float("nan")
+    means = np.empty(n_bootstrap)
+    for start in range(0, n_bootstrap, 1000):
+        stop = min(n_bootstrap, start + 1000)
+        means[start:stop] = x[rng.integers(0, len(x), size=(stop - start, len(x)))].mean(1)
+    low, high = np.percentile(means, [2.5, 97.5])
+    return float(low), float(high)
+
+
+def _t_interval(x: np.ndarray) -> tuple[float, float]:
+    if len(x) < 2:
+        return float("nan"), float("nan")
+    sem = x.std(ddof=1) / np.sqrt(len(x))
+    if sem == 0:
+        return float(x.mean()), float(x.mean())
+    low, high = stats.t.interval(0.95, len(x) - 1, loc=x.mean(), scale=sem)
+    return float(low), float(high)
+
+
+def following_table(
+    inc: pd.DataFrame,
+    by_participant: pd.DataFrame,
+    *,
+    participant: str = "participant",
+    n_resamples: int = 9999,
+    n_bootstrap: int = 9999,
+    rng: np.random.Generator,
+) -> pd.DataFrame:
+    """Summarise channel following per incongruent pair, pooled, and as a GEE model row.
+
+    Per pair: pooled pV, pA, pO over answers; D = pV - pA as the mean over participants
+    with a t interval (df = n - 1) and a participant-bootstrap interval; a sign-flip p
+    (the participant is the unit) and Holm's p over the pairs. The ``all incongruent`` row
+    pools the pairs within participant; the ``GEE model`` row estimates mean D from all
+    incongruent answers with an intercept-only GEE clustered by participant and
+    bias-reduced (Mancl-DeRouen) standard errors.
+
+    Parameters
+    ----------
+    inc : DataFrame
+        Output of :func:`incongruent_answers`.
+    by_participant : DataFrame
+        Output of :func:`following_by_participant`.
+    participant : str
+    n_resamples, n_bootstrap : int
+        Monte Carlo sign flips (when more than 16 participants) and bootstrap resamples.
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    DataFrame
+        Columns ``row, audio, visual, answers, participants, pV, pA, pO, D, D_t_low,
+        D_t_high, D_boot_low, D_boot_high, p, method, p_holm``.
+    """
+    if inc.empty:
+        raise AnalysisInputError("channel following: no answers to incongruent stimuli")
+    rows = []
+    for (a, v), part in by_participant.groupby(["audio", "visual"], observed=True, sort=True):
+        answers = part["n"].sum()
+        pooled = (part[["pV", "pA", "pO"]].multiply(part["n"], axis=0).sum() / answers)
+        rows.append(_following_row("pair", a, v, int(answers), pooled, part["D"].to_numpy(),
+                                   n_resamples, n_bootstrap, rng))
+    per_person = inc.groupby(participant, observed=True)[
+        ["follow_visual", "follow_audio", "follow_neither"]].mean()
+    d_all = (per_person["follow_visual"] - per_person["follow_audio"]).to_numpy()
+    pooled_all = pd.Series({"pV": inc["follow_visual"].mean(), "pA": inc["follow_audio"].mean(),
+                            "pO": inc["follow_neither"].mean()})
+    out = pd.DataFrame(rows)
+    out["p_holm"] = adjust_p(out["p"], method="holm")
+    pooled_row = _following_row("all incongruent", "", "", len(inc), pooled_all, d_all,
+                                n_resamples, n_bootstrap, rng)
+    model_row = dict(pooled_row, row="GEE model", **gee_mean_score(inc, participant=participant))
+    return pd.concat([out, pd.DataFrame([pooled_row, model_row])], ignore_index=True)
+
+
+def _following_row(kind: str, a: str, v: str, answers: int, pooled: pd.Series, d: np.ndarray,
+                   n_resamples: int, n_bootstrap: int, rng: np.random.Generator) -> dict:
+    t_low, t_high = _t_interval(d)
+    b_low, b_high = _bootstrap_mean_ci(d, n_bootstrap, rng)
+    p, method = sign_flip_test(d, n_resamples=n_resamples, rng=rng)
+    return {"row": kind, "audio": a, "visual": v, "answers": answers, "participants": len(d),
+            "pV": pooled["pV"], "pA": pooled["pA"], "pO": pooled["pO"],
+            "D": float(d.mean()), "D_t_low": t_low, "D_t_high": t_high,
+            "D_boot_low": b_low, "D_boot_high": b_high, "p": p, "method": method}
+
+
+def _fit_gee(formula: str, inc: pd.DataFrame, participant: str, family) -> tuple[object, str]:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ConvergenceWarning)
+        model = smf.gee(formula, groups=participant, data=inc, family=family,
+                        cov_struct=sm.cov_struct.Exchangeable())
+        result = model.fit(cov_type="bias_reduced")
+    notes = sorted({str(w.message).splitlines()[0] for w in caught
+                    if issubclass(w.category, ConvergenceWarning)})
+    return result, "; ".join(notes)
+
+
+def gee_mean_score(inc: pd.DataFrame, *, participant: str = "participant") -> dict:
+    """Estimate mean D (face minus voice) with an intercept-only GEE, bias-reduced SEs.
+
+    Parameters
+    ----------
+    inc : DataFrame
+        Output of :func:`incongruent_answers`.
+    participant : str
+
+    Returns
+    -------
+    dict
+        ``D, D_t_low, D_t_high`` (Wald 95 % interval), ``D_boot_low``/``high`` NaN, ``p``,
+        ``method``.
+    """
+    data = inc[[participant, "score"]].rename(columns={participant: "cluster"})
+    if data["cluster"].nunique() < 2:
+        return {"D": float(data["score"].mean()), "D_t_low": np.nan, "D_t_high": np.nan,
+                "D_boot_low": np.nan, "D_boot_high": np.nan, "p": np.nan,
+                "method": "GEE needs at least two participants"}
+    result, note = _fit_gee("score ~ 1", data, "cluster", sm.families.Gaussian())
+    estimate, se = float(result.params.iloc[0]), float(result.bse.iloc[0])
+    return {"D": estimate, "D_t_low": estimate - 1.959964 * se,
+            "D_t_high": estimate + 1.959964 * se, "D_boot_low": np.nan,
+            "D_boot_high": np.nan, "p": float(result.pvalues.iloc[0]),
+            "method": "GEE, exchangeable, bias-reduced SE" + (f" ({note})" if note else "")}
+
+
+def following_gee(inc: pd.DataFrame, *, participant: str, audio: str, visual: str,
+                  context: str | None = None) -> pd.DataFrame:
+    """Fit the clustered logit of following the face on incongruent answers.
+
+    ``follow_visual ~ C(context) + C(audio) + C(visual)``, binomial GEE, exchangeable working
+    correlation, clusters = participants, bias-reduced (Mancl-DeRouen) covariance.
+
+    Parameters
+    ----------
+    inc : DataFrame
+        Output of :func:`incongruent_answers`.
+    participant, audio, visual : str
+    context : str, optional
+
+    Returns
+    -------
+    DataFrame
+        Columns ``term, estimate, se, z, p, odds_ratio, note``.
+    """
+    names = {participant: "cluster", audio: "a", visual: "v"}
+    terms = ["C(a)", "C(v)"]
+    if context is not None:
+        names[context] = "ctx"
+        terms.insert(0, "C(ctx)")
+    data = inc[[*names, "follow_visual"]].rename(columns=names)
+    for col in ("a", "v", "ctx"):
+        if col in data:
+            data[col] = data[col].astype(str)
+    result, note = _fit_gee("follow_visual ~ " + " + ".join(terms), data, "cluster",
+                            sm.families.Binomial())
+    out = pd.DataFrame({"term": result.params.index, "estimate": result.params.to_numpy(),
+                        "se": result.bse.to_numpy(), "z": result.tvalues.to_numpy(),
+                        "p": result.pvalues.to_numpy()})
+    out["odds_ratio"] = np.exp(out["estimate"])
+    out["term"] = (out["term"].str.replace("C(ctx)", context or "context", regex=False)
+                   .str.replace("C(a)", audio, regex=False)
+                   .str.replace("C(v)", visual, regex=False))
+    out["note"] = note
+    return out

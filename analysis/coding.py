@@ -1,0 +1,83 @@
+"""Turn label columns into integer codes over a fixed, ordered set of levels."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from analysis.errors import AnalysisInputError
+
+
+def levels_of(values: pd.Series, levels: Sequence[str] | None = None) -> list[str]:
+    """Return the levels to use for a column: given ones, its categories, or sorted values.
+
+    Parameters
+    ----------
+    values : Series
+    levels : sequence of str, optional
+
+    Returns
+    -------
+    list of str
+    """
+    if levels is not None:
+        return [str(v) for v in levels]
+    if isinstance(values.dtype, pd.CategoricalDtype):
+        return [str(v) for v in values.cat.categories]
+    return sorted(str(v) for v in pd.unique(values.dropna()) if str(v) != "")
+
+
+def codes_of(values: pd.Series, levels: Sequence[str], *, column: str) -> np.ndarray:
+    """Return the integer code of each value in ``levels``, refusing unknown or empty values.
+
+    Parameters
+    ----------
+    values : Series
+    levels : sequence of str
+    column : str
+        Name used in the error message.
+
+    Returns
+    -------
+    ndarray of int64
+
+    Raises
+    ------
+    AnalysisInputError
+        When a value is empty or not among the levels.
+    """
+    levels = list(levels)
+    if isinstance(values.dtype, pd.CategoricalDtype) and list(values.cat.categories) == levels:
+        codes = values.cat.codes.to_numpy().astype(np.int64)
+    else:
+        codes = pd.Categorical(values, categories=levels).codes.astype(np.int64)
+    if (codes < 0).any():
+        bad = values[codes < 0]
+        shown = sorted({str(v) for v in bad.head(1000)})[:5]
+        raise AnalysisInputError(
+            f"column {column!r}: {len(bad)} value(s) empty or not among the levels {levels}, "
+            f"e.g. {shown}")
+    return codes
+
+
+def count_cells(codes: Sequence[np.ndarray], sizes: Sequence[int]) -> np.ndarray:
+    """Count rows per combination of codes, as an array of shape ``sizes``.
+
+    Parameters
+    ----------
+    codes : sequence of ndarray
+        One integer code array per dimension, all of the same length.
+    sizes : sequence of int
+        Number of levels of each dimension.
+
+    Returns
+    -------
+    ndarray of int64
+    """
+    flat = np.zeros(len(codes[0]), dtype=np.int64)
+    for code, size in zip(codes, sizes, strict=True):
+        flat *= size
+        flat += code
+    return np.bincount(flat, minlength=int(np.prod(sizes))).reshape(tuple(sizes))

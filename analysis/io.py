@@ -1,0 +1,218 @@
+"""Read and validate an export folder (answers.csv, participants.csv, experiment.yaml)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from analysis.definition import choice_labels, factor_levels, load_definition, pairwise_spec
+from analysis.errors import AnalysisInputError
+
+ANSWER_COLUMNS = (
+    "experiment", "participant", "block", "kind", "trial", "position", "response",
+    "rt_ms", "replays", "presented_at", "answered_at",
+)
+PLAYBACK_COLUMNS = ("onset_lag_ms", "played_to_end", "stalls", "autoplay_blocked", "excluded")
+PAIRWISE_COLUMNS = ("pair", "first", "chosen", "chosen_condition")
+KINDS = ("forced_choice", "pairwise", "question")
+NUMERIC_COLUMNS = ("position", "rt_ms", "replays", "onset_lag_ms", "stalls")
+COMPLETED_STATUSES = frozenset({"completed", "complete", "finished", "done"})
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study: one row per answer, the participants, the definition."""
+
+    answers: pd.DataFrame
+    participants: pd.DataFrame | None
+    definition: dict[str, Any] | None
+
+
+def read_export(export_dir: Path) -> Study:
+    """Read an export folder into a validated :class:`Study`.
+
+    Parameters
+    ----------
+    export_dir : Path
+        A folder holding ``answers.csv`` and, optionally, ``participants.csv`` and
+        ``experiment.yaml`` (the layout of DESIGN.md, "The tidy export").
+
+    Returns
+    -------
+    Study
+        Answers with numeric columns as numbers and factor columns as ordered categories
+        (levels from the definition when there is one).
+
+    Raises
+    ------
+    AnalysisInputError
+        Naming the missing file or column, the unknown label, the empty study, or the
+        participant without answers.
+
+    Examples
+    --------
+    >>> study = read_export(Path("tests/data/export_tutor"))  # doctest: +SKIP
+    >>> study.answers["kind"].unique()  # doctest: +SKIP
+    """
+    export_dir = Path(export_dir)
+    answers_path = export_dir / "answers.csv"
+    if not answers_path.is_file():
+        raise AnalysisInputError(f"{export_dir}: no answers.csv in the export folder")
+    definition_path = export_dir / "experiment.yaml"
+    definition = load_definition(definition_path) if definition_path.is_file() else None
+    answers = validate_answers(_read_csv(answers_path), definition)
+    participants_path = export_dir / "participants.csv"
+    participants = None
+    if participants_path.is_file():
+        participants = _read_csv(participants_path)
+        check_participants(participants, answers)
+    return Study(answers=answers, participants=participants, definition=definition)
+
+
+def _read_csv(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[],
+                           encoding="utf-8")
+    except pd.errors.EmptyDataError as exc:
+        raise AnalysisInputError(f"{path.name} is empty (not even a header)") from exc
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise AnalysisInputError(f"{path.name}: not a readable UTF-8 CSV ({exc})") from exc
+
+
+def validate_answers(raw: pd.DataFrame, definition: dict[str, Any] | None) -> pd.DataFrame:
+    """Check a raw answers frame (all strings) and give its columns their types.
+
+    Parameters
+    ----------
+    raw : DataFrame
+        ``answers.csv`` as read with every column a string.
+    definition : dict or None
+        The experiment definition, used to check labels and order levels.
+
+    Returns
+    -------
+    DataFrame
+        A new frame; the input is not changed.
+
+    Raises
+    ------
+    AnalysisInputError
+        On a missing column, an empty study, an unknown kind, label or level.
+    """
+    missing = [c for c in ANSWER_COLUMNS if c not in raw.columns]
+    if missing:
+        raise AnalysisInputError(f"answers.csv lacks the column(s) {', '.join(missing)}")
+    if raw.empty:
+        raise AnalysisInputError("answers.csv has no answers: the study is empty")
+    df = raw.copy()
+    unknown_kinds = sorted(set(df["kind"].unique()) - set(KINDS))
+    if unknown_kinds:
+        raise AnalysisInputError(
+            f"answers.csv: unknown kind(s) {unknown_kinds} in column 'kind' (expected {KINDS})")
+    empty_participant = df["participant"] == ""
+    if empty_participant.any():
+        raise AnalysisInputError(
+            f"answers.csv: {int(empty_participant.sum())} row(s) without a participant id "
+            f"(first at data row {int(empty_participant.values.argmax()) + 1})")
+    judged = df["kind"].isin(["forced_choice", "pairwise"])
+    no_response = judged & (df["response"] == "")
+    if no_response.any():
+        row = df.loc[no_response].iloc[0]
+        raise AnalysisInputError(
+            f"answers.csv: {int(no_response.sum())} judged trial(s) without a response, "
+            f"e.g. participant {row['participant']!r}, trial {row['trial']!r}")
+    for column in NUMERIC_COLUMNS:
+        if column in df.columns:
+            df[column] = _to_number(df[column], column)
+    _check_forced_choice(df, definition)
+    _check_pairwise(df, definition)
+    for column, levels in factor_levels(definition).items():
+        if column in df.columns:
+            df[column] = _to_levels(df[column], levels, column)
+    return df
+
+
+def _to_number(values: pd.Series, column: str) -> pd.Series:
+    numbers = pd.to_numeric(values.replace("", None), errors="coerce")
+    bad = numbers.isna() & (values != "")
+    if bad.any():
+        raise AnalysisInputError(
+            f"answers.csv: column {column!r} holds a non-number, e.g. {values[bad].iloc[0]!r}")
+    return numbers
+
+
+def _to_levels(values: pd.Series, levels: list[str], column: str) -> pd.Series:
+    present = set(values.unique()) - {""}
+    unknown = sorted(present - set(levels))
+    if unknown:
+        raise AnalysisInputError(
+            f"answers.csv: unknown level(s) {unknown} in factor column {column!r} "
+            f"(the definition declares {levels})")
+    return pd.Series(pd.Categorical(values.replace("", None), categories=levels, ordered=True),
+                     index=values.index, name=column)
+
+
+def _check_forced_choice(df: pd.DataFrame, definition: dict[str, Any] | None) -> None:
+    labels = choice_labels(definition)
+    if not labels:
+        return
+    responses = set(df.loc[df["kind"] == "forced_choice", "response"].unique())
+    unknown = sorted(responses - set(labels))
+    if unknown:
+        raise AnalysisInputError(
+            f"answers.csv: unknown response label(s) {unknown} in forced-choice answers "
+            f"(the definition's choices are {labels})")
+
+
+def _check_pairwise(df: pd.DataFrame, definition: dict[str, Any] | None) -> None:
+    rows = df["kind"] == "pairwise"
+    if not rows.any():
+        return
+    missing = [c for c in PAIRWISE_COLUMNS if c not in df.columns]
+    if missing:
+        raise AnalysisInputError(
+            f"answers.csv has pairwise answers but lacks the column(s) {', '.join(missing)}")
+    spec = pairwise_spec(definition)
+    if spec is None:
+        return
+    pairs = df.loc[rows, ["pair", "chosen"]].drop_duplicates()
+    for pair, chosen in pairs.itertuples(index=False):
+        if pair not in spec.pairs:
+            raise AnalysisInputError(
+                f"answers.csv: unknown pair {pair!r} (the definition's pairs are "
+                f"{list(spec.pairs)})")
+        if chosen not in spec.pairs[pair]:
+            raise AnalysisInputError(
+                f"answers.csv: pair {pair!r} has unknown chosen stimulus {chosen!r} "
+                f"(expected one of {list(spec.pairs[pair])})")
+
+
+def check_participants(participants: pd.DataFrame, answers: pd.DataFrame) -> None:
+    """Check that every participant listed as completed has answers.
+
+    Parameters
+    ----------
+    participants : DataFrame
+        ``participants.csv``.
+    answers : DataFrame
+        The validated answers.
+
+    Raises
+    ------
+    AnalysisInputError
+        On a missing ``participant`` column or a completed participant without answers.
+    """
+    if "participant" not in participants.columns:
+        raise AnalysisInputError("participants.csv lacks the column participant")
+    answered = set(answers["participant"].unique())
+    status = participants.get("status", pd.Series("", index=participants.index))
+    completed = status.str.lower().isin(COMPLETED_STATUSES)
+    silent = participants.loc[completed & ~participants["participant"].isin(answered),
+                              "participant"].tolist()
+    if silent:
+        raise AnalysisInputError(
+            f"participants.csv lists participant(s) {silent} as completed, but answers.csv "
+            "holds no answers from them")

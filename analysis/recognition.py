@@ -1,0 +1,269 @@
+"""Recognition of congruent stimuli: hit rates, Wagner's Hu, kappa, d' (section 1)."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+from scipy import integrate, optimize, stats
+
+from analysis.coding import codes_of, count_cells
+from analysis.errors import AnalysisInputError
+from analysis.multiple import adjust_p
+
+
+def congruent_answers(df: pd.DataFrame, *, audio: str, visual: str,
+                      labels: Sequence[str]) -> pd.DataFrame:
+    """Keep the answers to congruent stimuli (same level in both channels, a choice label).
+
+    Parameters
+    ----------
+    df : DataFrame
+    audio, visual : str
+        Factor columns.
+    labels : sequence of str
+        Choice labels; congruent stimuli of another level are left out.
+
+    Returns
+    -------
+    DataFrame
+    """
+    a = df[audio].astype(str)
+    return df.loc[(a == df[visual].astype(str)) & a.isin(list(labels))]
+
+
+def participant_matrices(df: pd.DataFrame, *, participant: str, stimulus: str, response: str,
+                         labels: Sequence[str]) -> tuple[list[str], np.ndarray]:
+    """Count stimulus x response per participant.
+
+    Parameters
+    ----------
+    df : DataFrame
+    participant, stimulus, response : str
+        Columns; stimulus and response levels are ``labels``.
+    labels : sequence of str
+
+    Returns
+    -------
+    ids : list of str
+    counts : ndarray of shape (participants, k, k)
+    """
+    ids, pcodes = np.unique(df[participant].astype(str).to_numpy(), return_inverse=True)
+    k = len(labels)
+    counts = count_cells([pcodes, codes_of(df[stimulus], labels, column=stimulus),
+                          codes_of(df[response], labels, column=response)], [len(ids), k, k])
+    return ids.tolist(), counts
+
+
+def unbiased_hit_rates(counts: np.ndarray) -> dict[str, np.ndarray]:
+    """Compute H, Wagner's Hu and its chance pc from stimulus x response matrices.
+
+    Parameters
+    ----------
+    counts : ndarray of shape (..., k, k)
+        Rows are stimulus categories, columns responses.
+
+    Returns
+    -------
+    dict
+        ``hits, stimuli (R), uses (C), total (N), H, Hu, pc``, each of shape (..., k);
+        H is NaN where R = 0, Hu is 0 where C = 0 (Wagner 1993).
+    """
+    counts = np.asarray(counts, dtype=float)
+    hits = np.diagonal(counts, axis1=-2, axis2=-1)
+    stimuli = counts.sum(axis=-1)
+    uses = counts.sum(axis=-2)
+    total = counts.sum(axis=(-2, -1))[..., None] * np.ones_like(hits)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = np.where(stimuli > 0, hits / stimuli, np.nan)
+        hu = np.where((stimuli > 0) & (uses > 0), hits**2 / (stimuli * uses), 0.0)
+        hu = np.where(stimuli > 0, hu, np.nan)
+        pc = np.where(total > 0, stimuli * uses / total**2, np.nan)
+    return {"hits": hits, "stimuli": stimuli, "uses": uses, "total": total,
+            "H": h, "Hu": hu, "pc": pc}
+
+
+def one_vs_rest_dprime(counts: np.ndarray) -> np.ndarray:
+    """Return d' = z(H) - z(FA) per category, log-linear corrected (Hautus 1995).
+
+    The correction (add .5 to each count, 1 to each total) is applied to every rate, not
+    only to rates of 0 or 1, so that d' is comparable across categories.
+
+    Parameters
+    ----------
+    counts : ndarray of shape (k, k)
+
+    Returns
+    -------
+    ndarray of shape (k,)
+    """
+    c = np.asarray(counts, dtype=float)
+    hits = np.diag(c)
+    stimuli, uses, total = c.sum(axis=1), c.sum(axis=0), c.sum()
+    hit_rate = (hits + 0.5) / (stimuli + 1)
+    fa_rate = (uses - hits + 0.5) / (total - stimuli + 1)
+    return stats.norm.ppf(hit_rate) - stats.norm.ppf(fa_rate)
+
+
+def mafc_dprime(p_correct: float, m: int) -> float:
+    """Solve P = integral phi(x - d') Phi(x)^(m-1) dx for d' (unbiased m-alternative observer).
+
+    Parameters
+    ----------
+    p_correct : float
+        Proportion correct.
+    m : int
+        Number of alternatives.
+
+    Returns
+    -------
+    float
+        d' (inf for P = 1, NaN for P outside [0, 1]).
+
+    Examples
+    --------
+    >>> round(mafc_dprime(0.80, 4), 3)
+    1.893
+    """
+    if not 0 <= p_correct <= 1 or m < 2:
+        return float("nan")
+    if p_correct == 1:
+        return float("inf")
+
+    def proportion(d: float) -> float:
+        value, _ = integrate.quad(
+            lambda x: stats.norm.pdf(x - d) * stats.norm.cdf(x) ** (m - 1), -np.inf, np.inf)
+        return value - p_correct
+
+    return float(optimize.brentq(proportion, -10.0, 15.0, xtol=1e-10))
+
+
+def recognition_by_participant(
+    df: pd.DataFrame, *, participant: str = "participant", audio: str = "audio",
+    visual: str = "visual", response: str = "response", labels: Sequence[str],
+) -> pd.DataFrame:
+    """Compute H, Hu and pc per participant and emotion on the congruent stimuli.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Forced-choice answers (incongruent rows are ignored).
+    participant, audio, visual, response : str
+        Column names.
+    labels : sequence of str
+        Choice labels, which are also the emotion categories.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``participant, emotion, hits, stimuli, uses, total, H, Hu, pc``.
+    """
+    cong = congruent_answers(df, audio=audio, visual=visual, labels=labels)
+    if cong.empty:
+        raise AnalysisInputError("recognition: no answers to congruent stimuli")
+    ids, counts = participant_matrices(cong, participant=participant, stimulus=audio,
+                                       response=response, labels=labels)
+    measures = unbiased_hit_rates(counts)
+    out = pd.DataFrame({"participant": np.repeat(ids, len(labels)),
+                        "emotion": np.tile(list(labels), len(ids))})
+    for name, values in measures.items():
+        out[name] = values.ravel()
+    return out
+
+
+def recognition_table(by_participant: pd.DataFrame, pooled_counts: np.ndarray,
+                      labels: Sequence[str]) -> pd.DataFrame:
+    """Summarise congruent recognition per emotion and test Hu against chance.
+
+    Per emotion: pooled H, Hu and pc; participant mean, SD and range of Hu; a paired
+    t-test of arcsine-square-root Hu against arcsine-square-root pc across participants,
+    Holm-corrected over emotions, and an exact Wilcoxon signed-rank p beside it.
+
+    Parameters
+    ----------
+    by_participant : DataFrame
+        Output of :func:`recognition_by_participant`.
+    pooled_counts : ndarray of shape (k, k)
+        Stimulus x response counts of all congruent answers.
+    labels : sequence of str
+
+    Returns
+    -------
+    DataFrame
+        One row per emotion.
+    """
+    pooled = unbiased_hit_rates(pooled_counts)
+    dprime = one_vs_rest_dprime(pooled_counts)
+    rows = []
+    for i, emotion in enumerate(labels):
+        part = by_participant.loc[(by_participant["emotion"] == emotion)
+                                  & by_participant["stimuli"].gt(0)]
+        t, p, p_wilcoxon = _paired_arcsine_test(part["Hu"].to_numpy(), part["pc"].to_numpy())
+        rows.append({
+            "emotion": emotion, "hits": int(pooled["hits"][i]),
+            "n": int(pooled["stimuli"][i]), "H": pooled["H"][i], "Hu": pooled["Hu"][i],
+            "pc": pooled["pc"][i], "participants": len(part),
+            "Hu_mean": part["Hu"].mean(), "Hu_sd": part["Hu"].std(ddof=1),
+            "Hu_min": part["Hu"].min(), "Hu_max": part["Hu"].max(),
+            "pc_mean": part["pc"].mean(), "t": t, "df": len(part) - 1, "p": p,
+            "p_wilcoxon": p_wilcoxon, "dprime_one_vs_rest": dprime[i],
+        })
+    out = pd.DataFrame(rows)
+    out["p_holm"] = adjust_p(out["p"], method="holm")
+    return out
+
+
+def _paired_arcsine_test(hu: np.ndarray, pc: np.ndarray) -> tuple[float, float, float]:
+    if len(hu) < 2:
+        return float("nan"), float("nan"), float("nan")
+    diff = np.arcsin(np.sqrt(hu)) - np.arcsin(np.sqrt(pc))
+    if np.allclose(diff, diff[0]):
+        return float("nan"), float("nan"), float("nan")
+    res = stats.ttest_rel(np.arcsin(np.sqrt(hu)), np.arcsin(np.sqrt(pc)))
+    with warnings.catch_warnings():
+        # Ties and zero differences make scipy fall back to the normal approximation and say
+        # so; the fallback is what we want to report.
+        warnings.simplefilter("ignore", UserWarning)
+        p_w = stats.wilcoxon(diff).pvalue if np.any(diff != 0) else float("nan")
+    return float(res.statistic), float(res.pvalue), float(p_w)
+
+
+def agreement_table(pooled_counts: np.ndarray) -> pd.DataFrame:
+    """Report overall accuracy and chance-corrected agreement on congruent stimuli.
+
+    Parameters
+    ----------
+    pooled_counts : ndarray of shape (k, k)
+        Stimulus x response counts.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``measure, value, chance, note``: accuracy P, chance-corrected accuracy,
+        Cohen's kappa, Rosenthal-Rubin pi and m-alternative d'.
+
+    Examples
+    --------
+    >>> agreement_table(np.array([[9, 1], [2, 8]])).loc[0, "value"]
+    np.float64(0.85)
+    """
+    c = np.asarray(pooled_counts, dtype=float)
+    k = c.shape[0]
+    total = c.sum()
+    if total == 0:
+        raise AnalysisInputError("agreement: no congruent answers")
+    accuracy = np.trace(c) / total
+    expected = float((c.sum(axis=1) * c.sum(axis=0)).sum() / total**2)
+    kappa = (accuracy - expected) / (1 - expected) if expected < 1 else float("nan")
+    pi = accuracy * (k - 1) / (1 + accuracy * (k - 2))
+    rows = [
+        ("overall accuracy P", accuracy, 1 / k, f"N = {int(total)} congruent answers"),
+        ("chance-corrected accuracy", (accuracy - 1 / k) / (1 - 1 / k), 0.0, "(P - 1/k)/(1 - 1/k)"),
+        ("Cohen's kappa", kappa, 0.0, f"Pe = {expected:.3f}"),
+        ("Rosenthal-Rubin pi", pi, 0.5, "chance .5 for every k"),
+        ("m-alternative d'", mafc_dprime(accuracy, k), 0.0,
+         f"m = {k}; assumes no bias and equal confusability (secondary)"),
+    ]
+    return pd.DataFrame(rows, columns=["measure", "value", "chance", "note"])
