@@ -1,0 +1,134 @@
+"""avlab: perception experiments on audio-visual speech (the Flask application)."""
+
+from __future__ import annotations
+
+import os
+import secrets
+from pathlib import Path
+from typing import Any
+
+from flask import Flask
+
+from app.config import Config
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def create_app(config: type[Config] | dict[str, Any] | None = None) -> Flask:
+    """Build the application: config, extensions, blueprints, error handlers, CLI.
+
+    :param config: a config class, or a mapping of settings laid over ``Config``
+        (tests pass ``TestingConfig`` or a dict with their own database URL).
+    """
+    app = Flask(
+        __name__,
+        static_folder=str(ROOT / "static"),
+        static_url_path="/static",
+        instance_path=os.environ.get("AVLAB_INSTANCE_PATH") or str(ROOT / "instance"),
+        instance_relative_config=True,
+    )
+    configure_settings(app, config)
+    register_extensions(app)
+    register_blueprints(app)
+    register_error_handlers(app)
+    register_template_helpers(app)
+    return app
+
+
+def configure_settings(app: Flask, config: type[Config] | dict[str, Any] | None) -> None:
+    """Load the config object, then the environment (read here and only here)."""
+    app.config.from_object(Config)
+    if isinstance(config, dict):
+        app.config.update(config)
+    elif config is not None:
+        app.config.from_object(config)
+    Path(app.instance_path).mkdir(parents=True, exist_ok=True)
+    if os.environ.get("DATABASE_URL") and not app.config.get("TESTING"):
+        app.config["SQLALCHEMY_DATABASE_URI"] = _normalise_db_url(os.environ["DATABASE_URL"])
+    if not app.config.get("SQLALCHEMY_DATABASE_URI"):
+        app.config["SQLALCHEMY_DATABASE_URI"] = "sqlite:///" + str(
+            Path(app.instance_path) / "avlab.sqlite3"
+        )
+    app.config["SQLALCHEMY_DATABASE_URI"] = _normalise_db_url(
+        app.config["SQLALCHEMY_DATABASE_URI"]
+    )
+    if app.config["SQLALCHEMY_DATABASE_URI"].startswith("sqlite"):
+        # SQLite's pool has no use for pre-ping, and the in-memory database must be one
+        # connection shared by every thread (the test client runs views in this thread).
+        options = {"connect_args": {"check_same_thread": False}}
+        if app.config["SQLALCHEMY_DATABASE_URI"] in ("sqlite://", "sqlite:///:memory:"):
+            from sqlalchemy.pool import StaticPool
+
+            options["poolclass"] = StaticPool
+        app.config["SQLALCHEMY_ENGINE_OPTIONS"] = options
+    if os.environ.get("SECRET_KEY"):
+        app.config["SECRET_KEY"] = os.environ["SECRET_KEY"]
+    if not app.config.get("SECRET_KEY"):
+        app.config["SECRET_KEY"] = _instance_secret(Path(app.instance_path))
+    if os.environ.get("AVLAB_SECURE_COOKIES") == "1":
+        app.config["SESSION_COOKIE_SECURE"] = True
+    if not app.config.get("MEDIA_FOLDER"):
+        app.config["MEDIA_FOLDER"] = str(Path(app.instance_path) / "media")
+
+
+def _normalise_db_url(url: str) -> str:
+    """Use psycopg 3 for PostgreSQL URLs written the short way."""
+    for prefix in ("postgres://", "postgresql://"):
+        if url.startswith(prefix):
+            return "postgresql+psycopg://" + url[len(prefix):]
+    return url
+
+
+def _instance_secret(instance: Path) -> str:
+    """Return a secret key kept in the instance folder, made on first use."""
+    path = instance / "secret_key"
+    if not path.exists():
+        path.write_text(secrets.token_hex(32))
+        path.chmod(0o600)
+    return path.read_text().strip()
+
+
+def register_extensions(app: Flask) -> None:
+    """Bind the extensions to this app."""
+    from app.extensions import csrf, db, limiter, login_manager, migrate, register_sqlite_pragmas
+    from app.models import User
+
+    register_sqlite_pragmas()
+    db.init_app(app)
+    migrate.init_app(app, db, directory=str(ROOT / "migrations"), render_as_batch=True)
+    csrf.init_app(app)
+    limiter.init_app(app)
+    login_manager.init_app(app)
+    login_manager.login_view = "experimenter.login"
+
+    @login_manager.user_loader
+    def load_user(user_id: str) -> User | None:
+        return db.session.get(User, int(user_id))
+
+
+def register_blueprints(app: Flask) -> None:
+    """Mount one blueprint per audience, plus the operational routes."""
+    from app.api import bp as api_bp
+    from app.experimenter import bp as experimenter_bp
+    from app.main import bp as main_bp
+    from app.participant import bp as participant_bp
+
+    app.register_blueprint(main_bp)
+    app.register_blueprint(participant_bp)
+    app.register_blueprint(api_bp, url_prefix="/api")
+    app.register_blueprint(experimenter_bp, url_prefix="/console")
+
+
+def register_error_handlers(app: Flask) -> None:
+    """Answer errors as JSON under /api and as readable pages elsewhere."""
+    from app.errors import register
+
+    register(app)
+
+
+def register_template_helpers(app: Flask) -> None:
+    """Give templates the translation function and the static asset version."""
+    from app import i18n, templating
+
+    i18n.register(app)
+    templating.register(app)

@@ -1,0 +1,104 @@
+"""Participant JSON API. The personal token travels in the ``X-Avlab-Token`` header."""
+
+from __future__ import annotations
+
+from typing import Any
+from urllib.parse import urlsplit
+
+from flask import Response, current_app, jsonify, request, url_for
+
+from app.api import bp
+from app.api.openapi import openapi_document
+from app.errors import ApiError
+from app.extensions import csrf, db, limiter
+from app.models import MediaFile, Participant
+from app.runner_payload import runner_document
+from app.services import answers as answer_svc
+from app.services import participants as participant_svc
+from app.services.definitions import definition_of
+
+TOKEN_HEADER = "X-Avlab-Token"
+
+# The API is not cookie-authenticated, so CSRF tokens add nothing; the header token and the
+# Origin check below are what keep other sites out.
+csrf.exempt(bp)
+
+
+def _answer_limit() -> str:
+    return current_app.config["RATELIMIT_TOKEN_PAGES"]
+
+
+def _token_key() -> str:
+    return request.headers.get(TOKEN_HEADER, "") or request.remote_addr or "anonymous"
+
+
+@bp.before_request
+def _check_origin() -> None:
+    origin = request.headers.get("Origin")
+    if origin and request.method != "GET" and urlsplit(origin).netloc != request.host:
+        raise ApiError(403, "bad_origin", "requests from other sites are refused")
+
+
+def _participant() -> Participant:
+    token = request.headers.get(TOKEN_HEADER, "")
+    participant = participant_svc.by_token(db.session, token)
+    if participant is None:
+        raise ApiError(404, "unknown_session", f"no session for this {TOKEN_HEADER} token")
+    return participant
+
+
+def _json_body() -> Any:
+    if request.content_length and request.content_length > current_app.config[
+            "MAX_ANSWER_BYTES"]:
+        raise ApiError(413, "too_large", "the request body is too large")
+    body = request.get_json(silent=True)
+    if body is None:
+        raise ApiError(400, "bad_request", "the body must be JSON (Content-Type: "
+                                           "application/json)")
+    return body
+
+
+def media_url(media: MediaFile) -> str:
+    """Return the URL of a stored media file."""
+    return url_for("main.media", name=media.filename)
+
+
+@bp.get("/session")
+def session_state() -> Response:
+    """Return the runner's document: blocks, the stored plan, what is answered."""
+    participant = _participant()
+    if participant.status not in ("started", "completed"):
+        raise ApiError(409, "not_started", "consent and the questions come first")
+    return jsonify(runner_document(db.session, participant, media_url))
+
+
+@bp.post("/answers")
+@limiter.limit(_answer_limit, key_func=_token_key)
+def post_answer() -> tuple[Response, int]:
+    """Store one answer (idempotent by its key); 201 when stored now, 200 when already."""
+    participant = _participant()
+    recorded = answer_svc.record_answer(db.session, participant, _json_body())
+    completion = None
+    if recorded.completed:
+        spec = definition_of(participant.experiment).spec.completion
+        completion = {"message": spec.message, "code": spec.code,
+                      "redirect_url": spec.redirect_url}
+    body = {"answer_id": recorded.answer.id, "seq": recorded.answer.presentation.seq,
+            "stored": True, "duplicate": not recorded.created, "answered": recorded.answered,
+            "total": recorded.total, "completed": recorded.completed, "completion": completion}
+    return jsonify(body), 201 if recorded.created else 200
+
+
+@bp.post("/events")
+@limiter.limit(_answer_limit, key_func=_token_key)
+def post_event() -> tuple[Response, int]:
+    """Store a playback problem or another client event."""
+    participant = _participant()
+    event = answer_svc.record_event(db.session, participant, _json_body())
+    return jsonify(event_id=event.id, stored=True), 201
+
+
+@bp.get("/openapi.json")
+def openapi() -> Response:
+    """Serve the OpenAPI document of this API."""
+    return jsonify(openapi_document())

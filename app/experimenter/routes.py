@@ -1,0 +1,59 @@
+"""Experimenter login and the overview of one's own experiments."""
+
+from __future__ import annotations
+
+import sqlalchemy as sa
+from flask import Response, current_app, flash, g, redirect, render_template, request, session
+from flask import url_for
+from flask_login import current_user, login_required, login_user, logout_user
+from werkzeug.wrappers import Response as WerkzeugResponse
+
+from app.experimenter import bp
+from app.extensions import db, limiter
+from app.models import Experiment, Participant
+from app.services.accounts import authenticate
+
+
+@bp.before_request
+def _language() -> None:
+    g.language = "en"
+
+
+@bp.route("/login", methods=["GET", "POST"])
+@limiter.limit("5 per minute", methods=["POST"])
+def login() -> str | WerkzeugResponse:
+    """Show the login form; log in on a right password."""
+    if request.method == "POST":
+        user = authenticate(db.session, request.form.get("username", ""),
+                            request.form.get("password", ""))
+        if user is not None:
+            session.clear()  # a fresh session at login: no fixation of a pre-login cookie
+            login_user(user)
+            return redirect(url_for("experimenter.index"), code=303)
+        flash("Wrong user name or password.")
+        current_app.logger.info("failed login for %r", request.form.get("username", "")[:64])
+    return render_template("experimenter/login.html")
+
+
+@bp.post("/logout")
+def logout() -> WerkzeugResponse:
+    """Log out."""
+    logout_user()
+    session.clear()
+    return redirect(url_for("experimenter.login"), code=303)
+
+
+@bp.get("/")
+@login_required
+def index() -> Response | str:
+    """List the signed-in experimenter's experiments with their progress."""
+    counts = dict(db.session.execute(
+        sa.select(Participant.experiment_id, sa.func.count())
+        .where(Participant.status == "completed").group_by(Participant.experiment_id)).all())
+    started = dict(db.session.execute(
+        sa.select(Participant.experiment_id, sa.func.count())
+        .where(Participant.status == "started").group_by(Participant.experiment_id)).all())
+    experiments = db.session.scalars(sa.select(Experiment).where(
+        Experiment.owner_id == current_user.id).order_by(Experiment.slug)).all()
+    return render_template("experimenter/index.html", experiments=experiments,
+                           completed=counts, started=started)

@@ -1,0 +1,192 @@
+"""The tidy export of DESIGN.md: answers.csv, participants.csv, experiment.yaml, manifest.json.
+
+Deterministic (the same data give the same bytes, so archives can be checked by hash) and
+streamed (rows are written as they are read, so a million answers need little memory).
+Practice answers go to ``practice.csv`` with the same columns, so that answers.csv holds
+exactly the trials that count.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import sqlalchemy as sa
+from sqlalchemy.orm import Session
+
+from app.definition import Definition, ExclusionRule, Trial
+from app.kinds import Context, kind_of
+from app.models import Answer, Experiment, Participant, Presentation
+from app.services.definitions import definition_of
+
+EXPORT_FORMAT = "avlab-export/1"
+LEADING_COLUMNS = ("experiment", "participant", "block", "kind", "trial", "position", "response",
+                   "rt_ms", "replays", "presented_at", "answered_at")
+PLAYBACK_COLUMNS = ("onset_lag_ms", "played_to_end", "stalls", "autoplay_blocked", "excluded")
+PAIRWISE_COLUMNS = ("pair", "first", "chosen", "chosen_condition")
+PARTICIPANT_TAIL = ("started_at", "completed_at", "status", "list")
+
+
+def answer_columns(definition: Definition) -> list[str]:
+    """Return the header of answers.csv for this definition, in the contract's order."""
+    return [*LEADING_COLUMNS, *definition.factor_names, *PLAYBACK_COLUMNS, *PAIRWISE_COLUMNS]
+
+
+def participant_columns(definition: Definition) -> list[str]:
+    """Return the header of participants.csv."""
+    return ["participant", *(q.id for q in definition.spec.demographics), *PARTICIPANT_TAIL]
+
+
+def iso(value: datetime | None) -> str:
+    """Format a timestamp as UTC ISO 8601 with milliseconds and a Z, or empty."""
+    if value is None:
+        return ""
+    return value.astimezone(UTC).strftime("%Y-%m-%dT%H:%M:%S.") + \
+        f"{value.microsecond // 1000:03d}Z"
+
+
+def _flag(value: bool | None) -> str:
+    return "" if value is None else ("true" if value else "false")
+
+
+def _number(value: float | None) -> str:
+    return "" if value is None else f"{round(value, 1):g}"
+
+
+def excluded_by(rules: Sequence[ExclusionRule], answer: Answer) -> str:
+    """Return the first exclusion rule this answer's playback log breaks, or ''."""
+    for rule in rules:
+        broken = {
+            "target_not_played_to_end": answer.played_to_end is False,
+            "autoplay_blocked": answer.autoplay_blocked is True,
+            "media_error": bool(answer.media_error),
+            "stalls_over": answer.stalls is not None and rule.max is not None
+            and answer.stalls > rule.max,
+            "onset_lag_over": answer.onset_lag_ms is not None and rule.max is not None
+            and answer.onset_lag_ms > rule.max,
+        }[rule.rule]
+        if broken:
+            return rule.rule
+    return ""
+
+
+def answer_row(definition: Definition, slug: str, public_id: str, p: Presentation,
+               a: Answer, trial: Trial) -> list[str]:
+    """Return one answers.csv row."""
+    block = definition.block(p.block)
+    fields = kind_of(p.kind).export_fields(Context(trial=trial, block=block, first=p.first),
+                                           a.response)
+    rules = definition.spec.exclusions if p.kind != "question" else ()
+    return [
+        slug, public_id, p.block, p.kind, p.trial, str(p.position), a.response or "",
+        _number(a.rt_ms), str(a.replays), iso(a.presented_at), iso(a.answered_at),
+        *(trial.levels.get(f, "") for f in definition.factor_names),
+        _number(a.onset_lag_ms), _flag(a.played_to_end),
+        "" if a.stalls is None else str(a.stalls), _flag(a.autoplay_blocked),
+        excluded_by(rules, a),
+        *(fields.get(c, "") for c in PAIRWISE_COLUMNS),
+    ]
+
+
+def iter_answer_rows(session: Session, experiment: Experiment, *, practice: bool = False
+                     ) -> Iterator[list[str]]:
+    """Yield the experiment's answer rows, by participant then session order."""
+    definition = definition_of(experiment)
+    trials = {(t.block, t.id): t for ts in definition.trials.values() for t in ts}
+    query = (
+        sa.select(Participant.public_id, Presentation, Answer)
+        .join(Presentation, Presentation.participant_id == Participant.id)
+        .join(Answer, Answer.presentation_id == Presentation.id)
+        .where(Participant.experiment_id == experiment.id, Presentation.practice == practice)
+        .order_by(Participant.public_id, Presentation.seq)
+        .execution_options(yield_per=2000)
+    )
+    for public_id, presentation, answer in session.execute(query):
+        yield answer_row(definition, experiment.slug, public_id, presentation, answer,
+                         trials[(presentation.block, presentation.trial)])
+
+
+def iter_participant_rows(session: Session, experiment: Experiment) -> Iterator[list[str]]:
+    """Yield one participants.csv row per participant who started."""
+    definition = definition_of(experiment)
+    questions = [q.id for q in definition.spec.demographics]
+    query = (sa.select(Participant).where(Participant.experiment_id == experiment.id,
+                                          Participant.status.in_(("started", "completed")))
+             .order_by(Participant.public_id))
+    for p in session.scalars(query):
+        answers = p.demographics or {}
+        yield [p.public_id, *(str(answers.get(q, "")) for q in questions),
+               iso(p.started_at), iso(p.completed_at), p.status, p.list_id or ""]
+
+
+@dataclass(frozen=True)
+class ExportedFile:
+    """One file of an export folder."""
+
+    name: str
+    rows: int | None
+    bytes: int
+    sha256: str
+
+
+def _write_csv(path: Path, header: Sequence[str], rows: Iterator[list[str]]) -> int:
+    count = 0
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(header)
+        for row in rows:
+            writer.writerow(row)
+            count += 1
+    return count
+
+
+def _describe(path: Path, rows: int | None) -> ExportedFile:
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    return ExportedFile(path.name, rows, path.stat().st_size, digest)
+
+
+def write_export(session: Session, experiment: Experiment, out_dir: Path) -> list[ExportedFile]:
+    """Write the self-describing export folder of one experiment; return what was written."""
+    definition = definition_of(experiment)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = []
+    columns = answer_columns(definition)
+    n = _write_csv(out_dir / "answers.csv", columns, iter_answer_rows(session, experiment))
+    files.append(_describe(out_dir / "answers.csv", n))
+    n = _write_csv(out_dir / "practice.csv", columns,
+                   iter_answer_rows(session, experiment, practice=True))
+    files.append(_describe(out_dir / "practice.csv", n))
+    n = _write_csv(out_dir / "participants.csv", participant_columns(definition),
+                   iter_participant_rows(session, experiment))
+    files.append(_describe(out_dir / "participants.csv", n))
+    (out_dir / "experiment.yaml").write_text(experiment.definition_yaml, encoding="utf-8")
+    files.append(_describe(out_dir / "experiment.yaml", None))
+    manifest: dict[str, Any] = {
+        "format": EXPORT_FORMAT,
+        "experiment": experiment.slug,
+        "definition_sha256": experiment.definition_sha256,
+        "factors": list(definition.factor_names),
+        "files": [f.__dict__ for f in files],
+    }
+    (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n",
+                                           encoding="utf-8")
+    return files
+
+
+def verify_export(out_dir: Path) -> list[str]:
+    """Check an export folder against its manifest; return the problems (empty when intact)."""
+    manifest = json.loads((out_dir / "manifest.json").read_text(encoding="utf-8"))
+    problems = []
+    for entry in manifest["files"]:
+        path = out_dir / entry["name"]
+        if not path.is_file():
+            problems.append(f"{entry['name']}: missing")
+        elif hashlib.sha256(path.read_bytes()).hexdigest() != entry["sha256"]:
+            problems.append(f"{entry['name']}: SHA-256 does not match the manifest")
+    return problems

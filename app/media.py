@@ -1,0 +1,158 @@
+"""Media files: recognise them by their bytes, mux video + audio, store them by content hash.
+
+Pure file handling (no Flask, no database): services call it at import time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import imageio_ffmpeg
+
+
+class MediaError(ValueError):
+    """A media file that cannot be used; the message names the file and what is wrong."""
+
+
+@dataclass(frozen=True)
+class StoredFile:
+    """A file in the store."""
+
+    sha256: str
+    extension: str
+    mime_type: str
+    size: int
+    path: Path
+    duration_s: float | None
+
+
+# Signature checks on the first bytes: the name and the Content-Type are not trusted.
+def sniff(path: Path) -> tuple[str, str]:
+    """Return (extension, MIME type) of a media file from its content; raise MediaError."""
+    with open(path, "rb") as fh:
+        head = fh.read(64)
+    if head.startswith(b"\x1a\x45\xdf\xa3"):
+        audio_only = b"webm" in head and not _has_video(path)
+        return ("weba", "audio/webm") if audio_only else ("webm", "video/webm")
+    if head[4:8] == b"ftyp":
+        brand = head[8:12]
+        if brand in (b"M4A ", b"M4B ") or not _has_video(path):
+            return "m4a", "audio/mp4"
+        return "mp4", "video/mp4"
+    if head.startswith(b"RIFF") and head[8:12] == b"WAVE":
+        return "wav", "audio/wav"
+    if head.startswith(b"OggS"):
+        return "ogg", "audio/ogg"
+    if head.startswith(b"ID3") or head[:2] in (b"\xff\xfb", b"\xff\xf3", b"\xff\xf2"):
+        return "mp3", "audio/mpeg"
+    if head.lstrip()[:1] == b"{":
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise MediaError(f"{path.name}: looks like JSON but does not parse ({exc})") from exc
+        if isinstance(doc, dict) and doc.get("format") == "avlab-fap-track":
+            return "json", "application/json"
+        raise MediaError(f"{path.name}: a JSON file that is not an avlab-fap-track")
+    raise MediaError(f"{path.name}: not a recognised media file (WebM, MP4, WAV, Ogg, MP3 "
+                     "or an avlab-fap-track JSON)")
+
+
+def _ffmpeg() -> str:
+    return imageio_ffmpeg.get_ffmpeg_exe()
+
+
+def _probe(path: Path) -> str:
+    # ffmpeg without an output prints the stream list on stderr and exits 1: that is expected.
+    result = subprocess.run([_ffmpeg(), "-hide_banner", "-i", str(path)],
+                            capture_output=True, text=True, check=False)
+    return result.stderr
+
+
+def _has_video(path: Path) -> bool:
+    return bool(re.search(r"Stream #\S+.*: Video: (?!mjpeg|png)", _probe(path)))
+
+
+def probe_duration(path: Path) -> float | None:
+    """Return the duration in seconds ffmpeg reports, or None (a track JSON has its own)."""
+    if path.suffix == ".json":
+        try:
+            return float(json.loads(path.read_text(encoding="utf-8"))["duration_s"])
+        except (KeyError, TypeError, ValueError):
+            return None
+    match = re.search(r"Duration: (\d+):(\d+):(\d+(?:\.\d+)?)", _probe(path))
+    if not match:
+        return None
+    h, m, s = match.groups()
+    return int(h) * 3600 + int(m) * 60 + float(s)
+
+
+def mux(video: Path, audio: Path, out_dir: Path) -> Path:
+    """Mux a video file and an audio file into one file, so the browser plays them in sync.
+
+    The container follows the video: WebM video gets Opus audio, MP4 video gets AAC. The video
+    stream is copied, never re-encoded; the output ends with the shorter of the two streams.
+    """
+    ext, _ = sniff(video)
+    if ext not in ("webm", "mp4"):
+        raise MediaError(f"{video.name}: the video of a muxed clip must be WebM or MP4")
+    audio_ext, audio_mime = sniff(audio)
+    if not audio_mime.startswith("audio/"):
+        raise MediaError(f"{audio.name}: the audio of a muxed clip must be an audio file")
+    codec = ["-c:a", "libopus", "-b:a", "96k"] if ext == "webm" else ["-c:a", "aac", "-b:a",
+                                                                       "128k"]
+    out = out_dir / f"muxed-{hashlib.sha256(str((video, audio)).encode()).hexdigest()[:16]}.{ext}"
+    cmd = [_ffmpeg(), "-hide_banner", "-loglevel", "error", "-y", "-i", str(video), "-i",
+           str(audio), "-map", "0:v:0", "-map", "1:a:0", "-c:v", "copy", *codec, str(out)]
+    result = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if result.returncode != 0:
+        raise MediaError(f"muxing {video.name} with {audio.name} failed: "
+                         f"{result.stderr.strip()[-300:]}")
+    return out
+
+
+def sha256_of(path: Path) -> str:
+    """Return the SHA-256 hex digest of a file, read in chunks."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+class MediaStore:
+    """Files under ``root``, named ``<sha256>.<ext>`` in two-character fan-out folders."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+
+    def path_for(self, sha256: str, extension: str) -> Path:
+        """Return where a file with this hash and extension lives."""
+        if not re.fullmatch(r"[0-9a-f]{64}", sha256) or not re.fullmatch(r"[a-z0-9]{2,5}",
+                                                                           extension):
+            raise MediaError("not a media file name")
+        return self.root / sha256[:2] / f"{sha256}.{extension}"
+
+    def put(self, source: Path) -> StoredFile:
+        """Copy a file into the store (atomically; once per content) and describe it."""
+        source = Path(source)
+        if not source.is_file():
+            raise MediaError(f"{source}: no such file")
+        extension, mime = sniff(source)
+        digest = sha256_of(source)
+        target = self.path_for(digest, extension)
+        if not target.exists():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".incoming-")
+            os.close(fd)
+            shutil.copyfile(source, tmp)
+            os.replace(tmp, target)
+        return StoredFile(digest, extension, mime, target.stat().st_size, target,
+                          probe_duration(target))

@@ -1,0 +1,219 @@
+"""The database schema (SQLAlchemy 2.0 typed models). Change it only through a migration.
+
+Invariants live in the schema: one answer per presentation (a second tab cannot answer a trial
+twice), one row per idempotency key (a retried answer is stored once), one presentation per
+(participant, sequence number), tokens unique.
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Any
+
+import sqlalchemy as sa
+from flask_login import UserMixin
+from sqlalchemy.orm import Mapped, mapped_column, relationship
+
+from app.extensions import db
+
+
+def utcnow() -> datetime:
+    """Return the current time in UTC (timezone-aware)."""
+    return datetime.now(UTC)
+
+
+class UTCDateTime(sa.types.TypeDecorator):
+    """A timestamp stored as naive UTC and always read back timezone-aware.
+
+    SQLite has no time zones; normalising here means every timestamp avlab handles is aware.
+    """
+
+    impl = sa.DateTime
+    cache_ok = True
+
+    def process_bind_param(self, value: datetime | None, dialect: Any) -> datetime | None:
+        if value is None:
+            return None
+        if value.tzinfo is None:
+            raise ValueError("naive datetime given; use timezone-aware UTC")
+        return value.astimezone(UTC).replace(tzinfo=None)
+
+    def process_result_value(self, value: datetime | None, dialect: Any) -> datetime | None:
+        return None if value is None else value.replace(tzinfo=UTC)
+
+
+class User(UserMixin, db.Model):
+    """An experimenter account; each experiment is owned by one user."""
+
+    __tablename__ = "user"
+    id: Mapped[int] = mapped_column(primary_key=True)
+    username: Mapped[str] = mapped_column(sa.String(64), unique=True)
+    password_hash: Mapped[str] = mapped_column(sa.String(256))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+    experiments: Mapped[list[Experiment]] = relationship(back_populates="owner")
+
+
+class Experiment(db.Model):
+    """An imported definition; ``definition_yaml`` is the text exactly as imported."""
+
+    __tablename__ = "experiment"
+    id: Mapped[int] = mapped_column(primary_key=True)
+    slug: Mapped[str] = mapped_column(sa.String(63), unique=True)
+    title: Mapped[str] = mapped_column(sa.String(300))
+    language: Mapped[str] = mapped_column(sa.String(8))
+    owner_id: Mapped[int] = mapped_column(sa.ForeignKey("user.id"), index=True)
+    definition_yaml: Mapped[str] = mapped_column(sa.Text)
+    definition_sha256: Mapped[str] = mapped_column(sa.String(64))
+    is_open: Mapped[bool] = mapped_column(default=True)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+    owner: Mapped[User] = relationship(back_populates="experiments")
+    clips: Mapped[list[ClipRecord]] = relationship(
+        back_populates="experiment", cascade="all, delete-orphan"
+    )
+    participants: Mapped[list[Participant]] = relationship(back_populates="experiment")
+
+
+class MediaFile(db.Model):
+    """A stored file, named by the SHA-256 of its content (so it is stored once)."""
+
+    __tablename__ = "media_file"
+    id: Mapped[int] = mapped_column(primary_key=True)
+    sha256: Mapped[str] = mapped_column(sa.String(64), unique=True)
+    extension: Mapped[str] = mapped_column(sa.String(10))
+    mime_type: Mapped[str] = mapped_column(sa.String(64))
+    size: Mapped[int] = mapped_column(sa.BigInteger)
+    duration_s: Mapped[float | None]
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+    @property
+    def filename(self) -> str:
+        """Return the public file name (content hash plus extension)."""
+        return f"{self.sha256}.{self.extension}"
+
+
+class ClipRecord(db.Model):
+    """A clip of an experiment's library, resolved to stored files at import."""
+
+    __tablename__ = "clip"
+    __table_args__ = (sa.UniqueConstraint("experiment_id", "clip_id"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    experiment_id: Mapped[int] = mapped_column(sa.ForeignKey("experiment.id", ondelete="CASCADE"))
+    clip_id: Mapped[str] = mapped_column(sa.String(128))
+    clip_type: Mapped[str] = mapped_column(sa.String(16))  # video | audio | head
+    media_id: Mapped[int] = mapped_column(sa.ForeignKey("media_file.id"))  # what is played
+    track_id: Mapped[int | None] = mapped_column(sa.ForeignKey("media_file.id"))  # head only
+
+    experiment: Mapped[Experiment] = relationship(back_populates="clips")
+    media: Mapped[MediaFile] = relationship(foreign_keys=[media_id])
+    track: Mapped[MediaFile | None] = relationship(foreign_keys=[track_id])
+
+
+class RecruitmentLink(db.Model):
+    """An open link that mints a new participant per visitor, up to an optional quota."""
+
+    __tablename__ = "recruitment_link"
+    id: Mapped[int] = mapped_column(primary_key=True)
+    experiment_id: Mapped[int] = mapped_column(sa.ForeignKey("experiment.id"), index=True)
+    token: Mapped[str] = mapped_column(sa.String(64), unique=True)
+    quota: Mapped[int | None]
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class Participant(db.Model):
+    """One participant's session: token, pseudonymous id, seed, list, state and demographics.
+
+    ``status`` goes invited -> consented -> started -> completed. ``public_id`` is the
+    pseudonymous id of the export (never the token, a name or an e-mail).
+    """
+
+    __tablename__ = "participant"
+    __table_args__ = (
+        sa.UniqueConstraint("experiment_id", "participant_index"),
+        sa.UniqueConstraint("experiment_id", "public_id"),
+    )
+    id: Mapped[int] = mapped_column(primary_key=True)
+    experiment_id: Mapped[int] = mapped_column(sa.ForeignKey("experiment.id"), index=True)
+    token: Mapped[str] = mapped_column(sa.String(64), unique=True)
+    # Assigned when the session starts, in starting order: counterbalancing rotates over it.
+    participant_index: Mapped[int | None]
+    public_id: Mapped[str] = mapped_column(sa.String(32))
+    recruitment_link_id: Mapped[int | None] = mapped_column(sa.ForeignKey("recruitment_link.id"))
+    external_id: Mapped[str | None] = mapped_column(sa.String(128))
+    status: Mapped[str] = mapped_column(sa.String(16), default="invited")
+    list_id: Mapped[str | None] = mapped_column(sa.String(128))
+    seed: Mapped[int | None] = mapped_column(sa.BigInteger)
+    block_order: Mapped[list[str] | None] = mapped_column(sa.JSON)
+    choice_orders: Mapped[dict[str, list[str]] | None] = mapped_column(sa.JSON)
+    demographics: Mapped[dict[str, Any] | None] = mapped_column(sa.JSON)
+    user_agent: Mapped[str | None] = mapped_column(sa.String(512))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    consented_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    started_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    completed_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    last_seen_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+
+    experiment: Mapped[Experiment] = relationship(back_populates="participants")
+    presentations: Mapped[list[Presentation]] = relationship(
+        back_populates="participant", order_by="Presentation.seq"
+    )
+
+
+class Presentation(db.Model):
+    """One item of a participant's stored plan, in the order drawn before the first trial."""
+
+    __tablename__ = "presentation"
+    __table_args__ = (
+        sa.UniqueConstraint("participant_id", "seq"),
+        sa.UniqueConstraint("participant_id", "block", "trial"),
+    )
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(sa.ForeignKey("participant.id"), index=True)
+    seq: Mapped[int]  # 0-based over the whole session
+    block: Mapped[str] = mapped_column(sa.String(128))
+    trial: Mapped[str] = mapped_column(sa.String(128))
+    kind: Mapped[str] = mapped_column(sa.String(16))  # forced_choice | pairwise | question
+    position: Mapped[int]  # 0-based within the block (practice counted on its own)
+    practice: Mapped[bool] = mapped_column(default=False)
+    first: Mapped[str | None] = mapped_column(sa.String(128))  # pairwise: stimulus shown first
+
+    participant: Mapped[Participant] = relationship(back_populates="presentations")
+    answer: Mapped[Answer | None] = relationship(back_populates="presentation")
+
+
+class Answer(db.Model):
+    """One answer and its trial's playback log; written in its own transaction on arrival."""
+
+    __tablename__ = "answer"
+    id: Mapped[int] = mapped_column(primary_key=True)
+    presentation_id: Mapped[int] = mapped_column(sa.ForeignKey("presentation.id"), unique=True)
+    idempotency_key: Mapped[str] = mapped_column(sa.String(64), unique=True)
+    response: Mapped[str | None] = mapped_column(sa.Text)
+    rt_ms: Mapped[float | None]
+    replays: Mapped[int] = mapped_column(default=0)
+    timed_out: Mapped[bool] = mapped_column(default=False)
+    presented_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    answered_at: Mapped[datetime] = mapped_column(UTCDateTime)
+    received_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    onset_lag_ms: Mapped[float | None]
+    played_to_end: Mapped[bool | None]
+    stalls: Mapped[int | None]
+    autoplay_blocked: Mapped[bool | None]
+    media_error: Mapped[str | None] = mapped_column(sa.String(256))
+    playback: Mapped[dict[str, Any] | None] = mapped_column(sa.JSON)  # the full client log
+
+    presentation: Mapped[Presentation] = relationship(back_populates="answer")
+
+
+class ClientEvent(db.Model):
+    """Something the browser reported outside an answer (a clip that failed to play...)."""
+
+    __tablename__ = "client_event"
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(sa.ForeignKey("participant.id"), index=True)
+    seq: Mapped[int | None]
+    kind: Mapped[str] = mapped_column(sa.String(32))
+    detail: Mapped[dict[str, Any] | None] = mapped_column(sa.JSON)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)

@@ -1,0 +1,122 @@
+"""Participant pages. Thin: look the participant up, call a service, render."""
+
+from __future__ import annotations
+
+import sqlalchemy as sa
+from flask import Response, abort, current_app, g, make_response, redirect, render_template
+from flask import request, url_for
+from werkzeug.wrappers import Response as WerkzeugResponse
+
+from app.errors import ApiError
+from app.extensions import db, limiter
+from app.i18n import catalogue
+from app.models import Experiment, Participant, RecruitmentLink
+from app.participant import bp
+from app.runner_payload import question_doc
+from app.services import participants as svc
+from app.services.definitions import definition_of
+
+EXTERNAL_ID_PARAMS = ("pid", "PROLIFIC_PID", "participant", "workerId")
+
+
+def _token_limit() -> str:
+    return current_app.config["RATELIMIT_TOKEN_PAGES"]
+
+
+def _join_limit() -> str:
+    return current_app.config["RATELIMIT_JOIN"]
+
+
+def _participant(token: str) -> Participant:
+    participant = svc.by_token(db.session, token)
+    if participant is None:
+        g.language = "en"
+        abort(404, description="not_found")
+    g.language = participant.experiment.language
+    return participant
+
+
+def _no_store(response: Response) -> Response:
+    # The pages carry the personal token: keep them out of shared caches and history stores.
+    response.headers["Cache-Control"] = "no-store"
+    response.headers["Referrer-Policy"] = "no-referrer"
+    return response
+
+
+@bp.get("/p/<token>")
+@limiter.limit(_token_limit)
+def landing(token: str) -> Response:
+    """Show the page the participant is at: consent, questions, the runner, or the end."""
+    participant = _participant(token)
+    definition = definition_of(participant.experiment)
+    spec = definition.spec
+    if participant.status == "invited":
+        page = render_template("participant/consent.html", p=participant, spec=spec)
+    elif participant.status == "consented":
+        page = render_template("participant/demographics.html", p=participant, spec=spec,
+                               questions=[question_doc(q) for q in spec.demographics],
+                               values={}, problem=None)
+    elif participant.status == "started":
+        page = render_template("participant/run.html", p=participant, spec=spec,
+                               strings=catalogue(spec.language))
+    else:
+        page = render_template("participant/complete.html", p=participant, spec=spec,
+                               completion=spec.completion)
+    return _no_store(make_response(page))
+
+
+@bp.post("/p/<token>/consent")
+@limiter.limit(_token_limit)
+def consent(token: str) -> WerkzeugResponse:
+    """Record the consent and go on to the questions."""
+    participant = _participant(token)
+    svc.give_consent(db.session, participant)
+    return redirect(url_for("participant.landing", token=token), code=303)
+
+
+@bp.post("/p/<token>/start")
+@limiter.limit(_token_limit)
+def start(token: str) -> Response | WerkzeugResponse:
+    """Store the demographic answers, draw and store the trial order, open the runner."""
+    participant = _participant(token)
+    answers = {k: v for k, v in request.form.items() if k != "csrf_token"}
+    try:
+        svc.start(db.session, participant, answers, user_agent=request.user_agent.string,
+                  recent_minutes=current_app.config["ASSIGNMENT_RECENT_MINUTES"])
+    except ApiError as exc:
+        if exc.code != "invalid_demographics":
+            raise
+        db.session.rollback()
+        spec = definition_of(participant.experiment).spec
+        page = render_template("participant/demographics.html", p=participant, spec=spec,
+                               questions=[question_doc(q) for q in spec.demographics],
+                               values=answers, problem=exc.message)
+        return _no_store(make_response(page, 422))
+    return redirect(url_for("participant.landing", token=token), code=303)
+
+
+@bp.get("/join/<token>")
+@limiter.limit(_join_limit)
+def join(token: str) -> WerkzeugResponse:
+    """Mint (or find again) a participant for an open recruitment link and send them on."""
+    link = db.session.scalar(sa.select(RecruitmentLink).where(RecruitmentLink.token == token))
+    if link is None:
+        g.language = "en"
+        abort(404, description="not_found")
+    experiment = db.session.get(Experiment, link.experiment_id)
+    assert experiment is not None
+    g.language = experiment.language
+    external = next((request.args[p] for p in EXTERNAL_ID_PARAMS if request.args.get(p)), None)
+    cookie = f"avlab_join_{link.id}"
+    try:
+        participant = svc.join(db.session, link, external_id=(external or "")[:128] or None,
+                               known_token=request.cookies.get(cookie))
+    except ApiError as exc:
+        key = {"study_full": "error.full", "study_closed": "error.closed"}.get(exc.code)
+        return make_response(render_template("error.html", status=exc.status, code=exc.code,
+                                             message=exc.message, key=key), exc.status)
+    response = redirect(url_for("participant.landing", token=participant.token), code=303)
+    response.set_cookie(cookie, participant.token, max_age=90 * 24 * 3600, httponly=True,
+                        samesite="Lax", secure=current_app.config["SESSION_COOKIE_SECURE"],
+                        path="/join/")
+    return response

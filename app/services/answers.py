@@ -1,0 +1,235 @@
+"""Recording answers: validated, idempotent, one transaction each, in the stored order."""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
+from typing import Any
+
+import sqlalchemy as sa
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from app.errors import ApiError
+from app.kinds import AnswerInvalid, Context, kind_of
+from app.models import Answer, ClientEvent, Participant, Presentation, utcnow
+from app.services.definitions import definition_of
+
+KEY_PATTERN = re.compile(r"^[A-Za-z0-9_-]{8,64}$")
+MAX_RT_MS = 24 * 3600 * 1000
+EVENT_KINDS = ("media_error", "media_retry", "autoplay_blocked", "visibility", "offline",
+               "online", "resumed")
+
+
+@dataclass(frozen=True)
+class Recorded:
+    """The stored answer, whether this request created it, and the session's state after it."""
+
+    answer: Answer
+    created: bool
+    completed: bool
+    answered: int
+    total: int
+
+
+def _parse_time(value: Any, field: str) -> datetime | None:
+    if value is None:
+        return None
+    if not isinstance(value, str):
+        raise ApiError(422, "invalid_answer", f"{field} must be an ISO 8601 timestamp")
+    try:
+        parsed = datetime.fromisoformat(value.replace("Z", "+00:00"))
+    except ValueError:
+        raise ApiError(422, "invalid_answer", f"{field} is not an ISO 8601 timestamp") from None
+    return parsed if parsed.tzinfo else parsed.replace(tzinfo=UTC)
+
+
+def _number(payload: dict[str, Any], field: str, *, low: float, high: float,
+            integer: bool = False, default: Any = None) -> Any:
+    value = payload.get(field, default)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ApiError(422, "invalid_answer", f"{field} must be a number")
+    if integer and value != int(value):
+        raise ApiError(422, "invalid_answer", f"{field} must be a whole number")
+    if not low <= value <= high:
+        raise ApiError(422, "invalid_answer", f"{field} must be between {low:g} and {high:g}")
+    return int(value) if integer else float(value)
+
+
+def _flag(payload: dict[str, Any], field: str) -> bool | None:
+    value = payload.get(field)
+    if value is not None and not isinstance(value, bool):
+        raise ApiError(422, "invalid_answer", f"playback.{field} must be true or false")
+    return value
+
+
+def first_unanswered(session: Session, participant: Participant) -> Presentation | None:
+    """Return the participant's first presentation without an answer, or None when done."""
+    return session.scalar(
+        sa.select(Presentation).outerjoin(Answer)
+        .where(Presentation.participant_id == participant.id, Answer.id.is_(None))
+        .order_by(Presentation.seq).limit(1)
+    )
+
+
+def record_answer(session: Session, participant: Participant, payload: Any) -> Recorded:
+    """Validate and store one answer; the same idempotency key sent again is stored once.
+
+    Refusals (nothing stored): 409 ``already_answered`` for a second answer to a trial (another
+    tab), 409 ``out_of_order`` for an answer ahead of the first unanswered trial, 409
+    ``session_completed``, 404 ``no_such_trial``, 422 ``invalid_answer``.
+    """
+    if not isinstance(payload, dict):
+        raise ApiError(400, "bad_request", "the body must be a JSON object")
+    key = payload.get("idempotency_key")
+    if not isinstance(key, str) or not KEY_PATTERN.match(key):
+        raise ApiError(422, "invalid_answer",
+                       "idempotency_key must be 8 to 64 letters, digits, '-' or '_'")
+    existing = _answer_by_key(session, key)
+    if existing is not None:
+        return _replay(session, participant, existing)
+    if participant.status == "completed":
+        raise ApiError(409, "session_completed", "This session is complete; nothing more can "
+                                                 "be answered.")
+    if participant.status != "started":
+        raise ApiError(409, "not_started", "The session has not started yet.")
+    seq = _number(payload, "seq", low=0, high=10**6, integer=True)
+    if seq is None:
+        raise ApiError(422, "invalid_answer", "seq (the trial's number in the session) is "
+                                              "required")
+    presentation = session.scalar(sa.select(Presentation).where(
+        Presentation.participant_id == participant.id, Presentation.seq == seq))
+    if presentation is None:
+        raise ApiError(404, "no_such_trial", f"this session has no trial number {seq}")
+    if presentation.answer is not None:
+        raise ApiError(409, "already_answered",
+                       f"trial number {seq} already has an answer (from another tab?)")
+    nxt = first_unanswered(session, participant)
+    if nxt is not None and nxt.seq != seq:
+        raise ApiError(409, "out_of_order", f"trial number {nxt.seq} must be answered first")
+    answer = _build_answer(participant, presentation, payload, key)
+    session.add(answer)
+    try:
+        session.flush()
+    except IntegrityError:
+        # A concurrent request with the same key or for the same trial won the race.
+        session.rollback()
+        raced = _answer_by_key(session, key)
+        if raced is not None:
+            return _replay(session, participant, raced)
+        raise ApiError(409, "already_answered",
+                       f"trial number {seq} already has an answer (from another tab?)") from None
+    answered, total = _counts(session, participant)
+    completed = answered >= total
+    if completed:
+        participant.status = "completed"
+        participant.completed_at = utcnow()
+    participant.last_seen_at = utcnow()
+    session.commit()
+    return Recorded(answer, True, completed, answered, total)
+
+
+def _answer_by_key(session: Session, key: str) -> Answer | None:
+    return session.scalar(sa.select(Answer).where(Answer.idempotency_key == key))
+
+
+def _replay(session: Session, participant: Participant, answer: Answer) -> Recorded:
+    if answer.presentation.participant_id != participant.id:
+        raise ApiError(409, "key_reused", "this idempotency key belongs to another answer")
+    answered, total = _counts(session, participant)
+    return Recorded(answer, False, participant.status == "completed", answered, total)
+
+
+def _counts(session: Session, participant: Participant) -> tuple[int, int]:
+    from app.services.participants import progress
+
+    return progress(session, participant)
+
+
+def _build_answer(participant: Participant, presentation: Presentation, payload: dict[str, Any],
+                  key: str) -> Answer:
+    definition = definition_of(participant.experiment)
+    block = definition.block(presentation.block)
+    trial = definition.trial(presentation.block, presentation.trial)
+    rules = getattr(block, "answer", None)
+    timed_out = payload.get("timed_out", False)
+    if not isinstance(timed_out, bool):
+        raise ApiError(422, "invalid_answer", "timed_out must be true or false")
+    if timed_out and (rules is None or rules.time_limit_s is None):
+        raise ApiError(422, "invalid_answer", "this trial has no time limit to run out")
+    response: str | None = None
+    if not timed_out:
+        try:
+            response = kind_of(presentation.kind).normalise(
+                Context(trial=trial, block=block, first=presentation.first),
+                payload.get("response"))
+        except AnswerInvalid as exc:
+            raise ApiError(422, "invalid_answer", str(exc)) from None
+    max_replays = 10**6 if rules is None else rules.replays
+    playback = payload.get("playback") or {}
+    if not isinstance(playback, dict):
+        raise ApiError(422, "invalid_answer", "playback must be an object")
+    received = utcnow()
+    offset = _clock_offset(payload, received)
+    answered_at = _parse_time(payload.get("answered_at"), "answered_at")
+    presented_at = _parse_time(payload.get("presented_at"), "presented_at")
+    media_error = playback.get("media_error")
+    if media_error is not None and not isinstance(media_error, str):
+        raise ApiError(422, "invalid_answer", "playback.media_error must be text")
+    return Answer(
+        presentation=presentation,
+        idempotency_key=key,
+        response=response,
+        rt_ms=_number(payload, "rt_ms", low=0, high=MAX_RT_MS),
+        replays=_number(payload, "replays", low=0, high=max_replays, integer=True, default=0),
+        timed_out=timed_out,
+        presented_at=presented_at + offset if presented_at else None,
+        answered_at=answered_at + offset if answered_at else received,
+        received_at=received,
+        onset_lag_ms=_number(playback, "onset_lag_ms", low=-1e5, high=MAX_RT_MS),
+        played_to_end=_flag(playback, "played_to_end"),
+        stalls=_number(playback, "stalls", low=0, high=10**6, integer=True),
+        autoplay_blocked=_flag(playback, "autoplay_blocked"),
+        media_error=media_error[:256] if media_error else None,
+        playback=_bounded_log(playback),
+    )
+
+
+def _clock_offset(payload: dict[str, Any], received: datetime) -> timedelta:
+    """Return how far the browser's clock is behind the server's (from ``sent_at``).
+
+    Browser clocks can be minutes off, and a queued answer is sent long after it was given:
+    shifting the browser's timestamps by (server receipt - browser send time) puts them on
+    the server's clock, up to the network delay of one request.
+    """
+    sent = _parse_time(payload.get("sent_at"), "sent_at")
+    return received - sent if sent else timedelta(0)
+
+
+def _bounded_log(playback: dict[str, Any]) -> dict[str, Any]:
+    events = playback.get("events")
+    if isinstance(events, list) and len(events) > 500:
+        playback = {**playback, "events": events[:500], "events_truncated": len(events)}
+    return playback
+
+
+def record_event(session: Session, participant: Participant, payload: Any) -> ClientEvent:
+    """Store a problem the browser reports (a clip that failed to play after retries...)."""
+    if not isinstance(payload, dict):
+        raise ApiError(400, "bad_request", "the body must be a JSON object")
+    kind = payload.get("kind")
+    if kind not in EVENT_KINDS:
+        raise ApiError(422, "invalid_event", f"kind must be one of {', '.join(EVENT_KINDS)}")
+    seq = _number(payload, "seq", low=0, high=10**6, integer=True)
+    detail = payload.get("detail")
+    if detail is not None and not isinstance(detail, dict):
+        raise ApiError(422, "invalid_event", "detail must be an object")
+    event = ClientEvent(participant_id=participant.id, seq=seq, kind=kind, detail=detail)
+    participant.last_seen_at = utcnow()
+    session.add(event)
+    session.commit()
+    return event

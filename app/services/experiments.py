@@ -1,0 +1,164 @@
+"""Importing experiment definitions with their media."""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import sqlalchemy as sa
+from sqlalchemy.orm import Session
+
+from app.definition import Clip, Definition, DefinitionError, Issue, load_definition
+from app.media import MediaError, MediaStore, StoredFile, mux
+from app.models import ClipRecord, Experiment, MediaFile, Participant, User, utcnow
+from app.services.definitions import text_sha256
+
+
+class ImportRefused(ValueError):
+    """An import that would break something already stored; nothing was changed."""
+
+
+@dataclass(frozen=True)
+class ImportResult:
+    """What an import did."""
+
+    experiment: Experiment
+    created: bool
+    clips: int
+    media_files: int
+
+
+def import_experiment(
+    session: Session,
+    definition_path: Path,
+    *,
+    owner: User,
+    store: MediaStore,
+) -> ImportResult:
+    """Validate a definition file, store its media and create or update the experiment.
+
+    Media paths are relative to the definition file. Every clip's files are checked (and muxed
+    when a clip names both a video and an audio file) before anything is written, so a bad
+    definition or a missing file leaves the database as it was. Re-importing a slug is allowed
+    while nobody has started it, and only by its owner.
+    """
+    definition_path = Path(definition_path)
+    try:
+        text = definition_path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ImportRefused(f"{definition_path}: cannot read the definition ({exc})") from exc
+    definition = load_definition(text, filename=definition_path.name)
+    existing = session.scalar(sa.select(Experiment).where(Experiment.slug == definition.slug))
+    if existing is not None:
+        _check_reimport(session, existing, owner)
+    with tempfile.TemporaryDirectory(prefix="avlab-import-") as tmp:
+        stored = _store_clips(definition, definition_path.parent, store, Path(tmp))
+    media_rows = {sf.sha256: _media_row(session, sf) for files in stored.values()
+                  for sf in files.values()}
+    experiment = existing or Experiment(slug=definition.slug, owner=owner)
+    experiment.title = definition.spec.title
+    experiment.language = definition.spec.language
+    experiment.definition_yaml = text
+    experiment.definition_sha256 = text_sha256(text)
+    experiment.updated_at = utcnow()
+    experiment.clips.clear()
+    session.add(experiment)
+    session.flush()  # the old clip rows go before the new ones take their unique keys
+    for clip_id, files in stored.items():
+        clip = definition.clips[clip_id]
+        experiment.clips.append(ClipRecord(
+            clip_id=clip_id,
+            clip_type="head" if clip.clip_type == "head" else
+            ("audio" if clip.clip_type == "audio" else "video"),
+            media=media_rows[files["play"].sha256],
+            track=media_rows[files["track"].sha256] if "track" in files else None,
+        ))
+    session.commit()
+    return ImportResult(experiment, existing is None, len(stored), len(media_rows))
+
+
+def _check_reimport(session: Session, experiment: Experiment, owner: User) -> None:
+    if experiment.owner_id != owner.id:
+        raise ImportRefused(f"experiment {experiment.slug!r} belongs to another experimenter")
+    started = session.scalar(
+        sa.select(sa.func.count()).select_from(Participant).where(
+            Participant.experiment_id == experiment.id, Participant.status != "invited"
+        )
+    )
+    if started:
+        raise ImportRefused(
+            f"experiment {experiment.slug!r} already has {started} participant(s) who started; "
+            "import the changed definition under a new slug so their data keep their meaning"
+        )
+
+
+def _used_clips(definition: Definition) -> list[str]:
+    used: list[str] = []
+    for trials in definition.trials.values():
+        for trial in trials:
+            used.extend(c for c in definition.clips_of(trial) if c not in used)
+    return used
+
+
+def _store_clips(definition: Definition, base: Path, store: MediaStore, tmp: Path
+                 ) -> dict[str, dict[str, StoredFile]]:
+    """Check every used clip's files and put them in the store; collect all problems first."""
+    issues: list[Issue] = []
+    checked: dict[str, dict[str, Path]] = {}
+    for clip_id in _used_clips(definition):
+        clip = definition.clips[clip_id]
+        paths = _clip_paths(clip, base)
+        missing = [f"{role} file {p}" for role, p in paths.items() if not p.is_file()]
+        if missing:
+            issues.append(Issue(f"media.{clip_id}", None, "missing " + ", ".join(missing)))
+            continue
+        checked[clip_id] = paths
+    if issues:
+        raise DefinitionError(issues)
+    stored: dict[str, dict[str, StoredFile]] = {}
+    for clip_id, paths in checked.items():
+        clip = definition.clips[clip_id]
+        try:
+            if clip.clip_type == "muxed":
+                stored[clip_id] = {"play": store.put(mux(paths["video"], paths["audio"], tmp))}
+            elif clip.clip_type == "head":
+                stored[clip_id] = {"play": store.put(paths["audio"]),
+                                   "track": store.put(paths["track"])}
+            else:
+                stored[clip_id] = {"play": store.put(paths[clip.clip_type])}
+        except MediaError as exc:
+            issues.append(Issue(f"media.{clip_id}", None, str(exc)))
+            continue
+        _check_types(clip, stored[clip_id], issues)
+    if issues:
+        raise DefinitionError(issues)
+    return stored
+
+
+def _clip_paths(clip: Clip, base: Path) -> dict[str, Path]:
+    paths = {}
+    for role in ("video", "audio", "track"):
+        value = getattr(clip, role)
+        if value:
+            paths[role] = (base / value).resolve()
+    return paths
+
+
+def _check_types(clip: Clip, files: dict[str, StoredFile], issues: list[Issue]) -> None:
+    play = files["play"].mime_type
+    wanted = "audio/" if clip.clip_type in ("audio", "head") else "video/"
+    if not play.startswith(wanted):
+        issues.append(Issue(f"media.{clip.id}", None,
+                            f"expected {wanted.rstrip('/')} but the file is {play}"))
+    if "track" in files and files["track"].mime_type != "application/json":
+        issues.append(Issue(f"media.{clip.id}.track", None, "not an avlab-fap-track JSON"))
+
+
+def _media_row(session: Session, sf: StoredFile) -> MediaFile:
+    row = session.scalar(sa.select(MediaFile).where(MediaFile.sha256 == sf.sha256))
+    if row is None:
+        row = MediaFile(sha256=sf.sha256, extension=sf.extension, mime_type=sf.mime_type,
+                        size=sf.size, duration_s=sf.duration_s)
+        session.add(row)
+    return row

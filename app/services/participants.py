@@ -1,0 +1,222 @@
+"""Participants: links, consent, the start of a session (plan drawn and stored), progress."""
+
+from __future__ import annotations
+
+import secrets
+from collections.abc import Callable, Mapping
+from datetime import timedelta
+from typing import Any, TypeVar
+
+import sqlalchemy as sa
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from app.design import build_plan, choose_list, new_seed
+from app.errors import ApiError
+from app.kinds import AnswerInvalid, normalise_question_answer
+from app.models import Answer, Experiment, Participant, Presentation, RecruitmentLink, utcnow
+from app.services.definitions import definition_of
+
+TOKEN_BYTES = 24  # 192 bits from the OS's CSPRNG: guessing a link is hopeless
+T = TypeVar("T")
+
+
+def new_token() -> str:
+    """Return a fresh unguessable URL-safe token."""
+    return secrets.token_urlsafe(TOKEN_BYTES)
+
+
+def _retry_on_conflict(session: Session, attempt: Callable[[], T], tries: int = 8) -> T:
+    """Run ``attempt`` (which commits) again when a concurrent writer took the same number."""
+    for i in range(tries):
+        try:
+            return attempt()
+        except IntegrityError:
+            session.rollback()
+            if i == tries - 1:
+                raise
+    raise AssertionError("unreachable")
+
+
+def _next_public_number(session: Session, experiment: Experiment) -> int:
+    count = session.scalar(sa.select(sa.func.count()).select_from(Participant)
+                           .where(Participant.experiment_id == experiment.id))
+    return int(count or 0) + 1
+
+
+def create_participants(session: Session, experiment: Experiment, n: int) -> list[Participant]:
+    """Create ``n`` participants with personal links; return them."""
+    if n < 1 or n > 100_000:
+        raise ValueError("the number of participants must be between 1 and 100000")
+
+    def attempt() -> list[Participant]:
+        first = _next_public_number(session, experiment)
+        made = [Participant(experiment=experiment, token=new_token(), public_id=f"P{first + i:04d}")
+                for i in range(n)]
+        session.add_all(made)
+        session.commit()
+        return made
+
+    return _retry_on_conflict(session, attempt)
+
+
+def create_recruitment_link(session: Session, experiment: Experiment, quota: int | None = None
+                            ) -> RecruitmentLink:
+    """Create an open link that mints one participant per visitor, up to ``quota``."""
+    if quota is not None and quota < 1:
+        raise ValueError("a quota must be at least 1")
+    link = RecruitmentLink(experiment=experiment, token=new_token(), quota=quota)
+    session.add(link)
+    session.commit()
+    return link
+
+
+def join(session: Session, link: RecruitmentLink, *, external_id: str | None = None,
+         known_token: str | None = None) -> Participant:
+    """Return the participant for a visitor of an open link, minting one if needed.
+
+    A browser that already joined (``known_token`` from its cookie) or a recruiting-service id
+    seen before (``external_id``) gets its own session back instead of a second one.
+    """
+    experiment = session.get(Experiment, link.experiment_id)
+    assert experiment is not None
+    if known_token:
+        known = session.scalar(sa.select(Participant).where(
+            Participant.token == known_token, Participant.recruitment_link_id == link.id))
+        if known is not None:
+            return known
+    if external_id:
+        seen = session.scalar(sa.select(Participant).where(
+            Participant.experiment_id == experiment.id, Participant.external_id == external_id))
+        if seen is not None:
+            return seen
+    if not experiment.is_open:
+        raise ApiError(410, "study_closed", "This study is closed.")
+    quota = link.quota if link.quota is not None else definition_of(experiment).spec.quota
+    if quota is not None:
+        minted = session.scalar(sa.select(sa.func.count()).select_from(Participant)
+                                .where(Participant.recruitment_link_id == link.id))
+        if (minted or 0) >= quota:
+            raise ApiError(410, "study_full", "This study has all the participants it needs.")
+
+    def attempt() -> Participant:
+        participant = Participant(
+            experiment=experiment, token=new_token(),
+            public_id=f"P{_next_public_number(session, experiment):04d}",
+            recruitment_link_id=link.id, external_id=external_id,
+        )
+        session.add(participant)
+        session.commit()
+        return participant
+
+    return _retry_on_conflict(session, attempt)
+
+
+def by_token(session: Session, token: str) -> Participant | None:
+    """Return the participant whose personal token this is, or None."""
+    if not token or len(token) > 64:
+        return None
+    return session.scalar(sa.select(Participant).where(Participant.token == token))
+
+
+def give_consent(session: Session, participant: Participant) -> None:
+    """Record consent (once; a second call changes nothing)."""
+    if participant.status == "invited":
+        participant.status = "consented"
+        participant.consented_at = utcnow()
+        participant.last_seen_at = participant.consented_at
+        session.commit()
+
+
+def check_demographics(participant: Participant, answers: Mapping[str, Any]) -> dict[str, str]:
+    """Validate the demographic answers against the definition; raise ApiError(422)."""
+    definition = definition_of(participant.experiment)
+    clean: dict[str, str] = {}
+    problems = []
+    for question in definition.spec.demographics:
+        try:
+            clean[question.id] = normalise_question_answer(question, answers.get(question.id))
+        except AnswerInvalid as exc:
+            problems.append(str(exc))
+    unknown = sorted(set(answers) - {q.id for q in definition.spec.demographics})
+    if unknown:
+        problems.append(f"unknown question(s): {', '.join(unknown)}")
+    if problems:
+        raise ApiError(422, "invalid_demographics", "; ".join(problems))
+    return clean
+
+
+def start(session: Session, participant: Participant, demographics: Mapping[str, Any], *,
+          user_agent: str | None = None, recent_minutes: int = 60) -> Participant:
+    """Store the demographics, assign a list, draw the order and store it: the session starts.
+
+    Starting twice (a second tab, a double click) returns the session already started.
+    """
+    if participant.status in ("started", "completed"):
+        return participant
+    if participant.status != "consented":
+        raise ApiError(409, "consent_missing", "The consent has not been given yet.")
+    clean = check_demographics(participant, demographics)
+    experiment = participant.experiment
+    definition = definition_of(experiment)
+    participant_id = participant.id
+
+    def attempt() -> Participant:
+        current = session.get(Participant, participant_id)
+        assert current is not None
+        if current.status in ("started", "completed"):
+            return current
+        index = session.scalar(sa.select(sa.func.coalesce(sa.func.max(
+            Participant.participant_index), -1)).where(
+            Participant.experiment_id == experiment.id)) + 1
+        list_id = choose_list(definition.list_ids(), list_load(session, experiment,
+                                                                recent_minutes))
+        seed = new_seed()
+        plan = build_plan(definition, seed=seed, participant_index=index, list_id=list_id)
+        now = utcnow()
+        current.participant_index = index
+        current.list_id = list_id
+        current.seed = seed
+        current.block_order = list(plan.block_order)
+        current.choice_orders = {k: list(v) for k, v in plan.choice_orders.items()}
+        current.demographics = clean
+        current.user_agent = (user_agent or "")[:512] or None
+        current.status = "started"
+        current.started_at = now
+        current.last_seen_at = now
+        kinds = {b.id: b.kind for b in definition.spec.blocks}
+        session.add_all(
+            Presentation(participant=current, seq=seq, block=item.block, trial=item.trial,
+                         kind="question" if kinds[item.block] == "questionnaire"
+                         else kinds[item.block],
+                         position=item.position, practice=item.practice, first=item.first)
+            for seq, item in enumerate(plan.items)
+        )
+        session.commit()
+        return current
+
+    return _retry_on_conflict(session, attempt)
+
+
+def list_load(session: Session, experiment: Experiment, recent_minutes: int) -> dict[str, int]:
+    """Count, per list, the completed sessions plus those started in the last minutes."""
+    since = utcnow() - timedelta(minutes=recent_minutes)
+    rows = session.execute(
+        sa.select(Participant.list_id, sa.func.count()).where(
+            Participant.experiment_id == experiment.id,
+            Participant.list_id.is_not(None),
+            sa.or_(Participant.status == "completed",
+                   sa.and_(Participant.status == "started", Participant.started_at >= since)),
+        ).group_by(Participant.list_id)
+    ).all()
+    return {list_id: count for list_id, count in rows}
+
+
+def progress(session: Session, participant: Participant) -> tuple[int, int]:
+    """Return (answered, total) over the participant's stored plan."""
+    total = session.scalar(sa.select(sa.func.count()).select_from(Presentation)
+                           .where(Presentation.participant_id == participant.id)) or 0
+    answered = session.scalar(
+        sa.select(sa.func.count()).select_from(Answer).join(Presentation)
+        .where(Presentation.participant_id == participant.id)) or 0
+    return int(answered), int(total)
