@@ -83,8 +83,10 @@ def fleiss_table(
         if part.empty:
             continue
         item_ids, item_codes = np.unique(part[item].astype(str).to_numpy(), return_inverse=True)
-        table = count_cells([item_codes, codes_of(part[response], labels, column=response)],
-                            [len(item_ids), len(labels)]).astype(float)
+        table = count_cells(
+            [item_codes, codes_of(part[response], labels, column=response)],
+            [len(item_ids), len(labels)],
+        ).astype(float)
         kappa = fleiss_kappa(table)
         boot = np.empty(n_bootstrap)
         for start in range(0, n_bootstrap, 1000):
@@ -92,7 +94,14 @@ def fleiss_table(
             idx = rng.integers(0, len(item_ids), size=(stop - start, len(item_ids)))
             boot[start:stop] = _kappas(table[idx])
         low, high = np.nanpercentile(boot, [2.5, 97.5]) if n_bootstrap else (np.nan, np.nan)
-        rows.append({"subset": name, "items": len(item_ids), "ratings": int(table.sum()),
-                     "kappa": kappa, "ci_low": low, "ci_high": high})
-    return pd.DataFrame(rows, columns=["subset", "items", "ratings", "kappa", "ci_low",
-                                       "ci_high"])
+        rows.append(
+            {
+                "subset": name,
+                "items": len(item_ids),
+                "ratings": int(table.sum()),
+                "kappa": kappa,
+                "ci_low": low,
+                "ci_high": high,
+            }
+        )
+    return pd.DataFrame(rows, columns=["subset", "items", "ratings", "kappa", "ci_low", "ci_high"])

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
@@ -44,8 +43,13 @@ def incongruent_answers(df: pd.DataFrame, *, audio: str, visual: str) -> pd.Data
     return inc
 
 
-def following_by_participant(inc: pd.DataFrame, *, participant: str = "participant",
-                             audio: str = "audio", visual: str = "visual") -> pd.DataFrame:
+def following_by_participant(
+    inc: pd.DataFrame,
+    *,
+    participant: str = "participant",
+    audio: str = "audio",
+    visual: str = "visual",
+) -> pd.DataFrame:
     """Compute pV, pA, pO and D = pV - pA per participant and incongruent pair.
 
     Parameters
@@ -69,8 +73,9 @@ def following_by_participant(inc: pd.DataFrame, *, participant: str = "participa
     return out.rename(columns={audio: "audio", visual: "visual"})
 
 
-def sign_flip_test(x: np.ndarray, *, n_resamples: int = 9999,
-                   rng: np.random.Generator) -> tuple[float, str]:
+def sign_flip_test(
+    x: np.ndarray, *, n_resamples: int = 9999, rng: np.random.Generator
+) -> tuple[float, str]:
     """Test mean(x) = 0 by flipping signs: exact up to 16 values, Monte Carlo beyond.
 
     Parameters
@@ -112,8 +117,9 @@ def sign_flip_test(x: np.ndarray, *, n_resamples: int = 9999,
     return (1 + hits) / (n_resamples + 1), f"Monte Carlo ({n_resamples})"
 
 
-def _bootstrap_mean_ci(x: np.ndarray, n_bootstrap: int,
-                       rng: np.random.Generator) -> tuple[float, float]:
+def _bootstrap_mean_ci(
+    x: np.ndarray, n_bootstrap: int, rng: np.random.Generator
+) -> tuple[float, float]:
     if len(x) < 2 or n_bootstrap == 0:
         return float("nan"), float("nan")
     means = np.empty(n_bootstrap)
@@ -174,41 +180,91 @@ def following_table(
     rows = []
     for (a, v), part in by_participant.groupby(["audio", "visual"], observed=True, sort=True):
         answers = part["n"].sum()
-        pooled = (part[["pV", "pA", "pO"]].multiply(part["n"], axis=0).sum() / answers)
-        rows.append(_following_row("pair", a, v, int(answers), pooled, part["D"].to_numpy(),
-                                   n_resamples, n_bootstrap, rng))
+        pooled = part[["pV", "pA", "pO"]].multiply(part["n"], axis=0).sum() / answers
+        rows.append(
+            _following_row(
+                "pair",
+                a,
+                v,
+                int(answers),
+                pooled,
+                part["D"].to_numpy(),
+                n_resamples,
+                n_bootstrap,
+                rng,
+            )
+        )
     per_person = inc.groupby(participant, observed=True)[
-        ["follow_visual", "follow_audio", "follow_neither"]].mean()
+        ["follow_visual", "follow_audio", "follow_neither"]
+    ].mean()
     d_all = (per_person["follow_visual"] - per_person["follow_audio"]).to_numpy()
-    pooled_all = pd.Series({"pV": inc["follow_visual"].mean(), "pA": inc["follow_audio"].mean(),
-                            "pO": inc["follow_neither"].mean()})
+    pooled_all = pd.Series(
+        {
+            "pV": inc["follow_visual"].mean(),
+            "pA": inc["follow_audio"].mean(),
+            "pO": inc["follow_neither"].mean(),
+        }
+    )
     out = pd.DataFrame(rows)
     out["p_holm"] = adjust_p(out["p"], method="holm")
-    pooled_row = _following_row("all incongruent", "", "", len(inc), pooled_all, d_all,
-                                n_resamples, n_bootstrap, rng)
+    pooled_row = _following_row(
+        "all incongruent", "", "", len(inc), pooled_all, d_all, n_resamples, n_bootstrap, rng
+    )
     model_row = dict(pooled_row, row="GEE model", **gee_mean_score(inc, participant=participant))
     return pd.concat([out, pd.DataFrame([pooled_row, model_row])], ignore_index=True)
 
 
-def _following_row(kind: str, a: str, v: str, answers: int, pooled: pd.Series, d: np.ndarray,
-                   n_resamples: int, n_bootstrap: int, rng: np.random.Generator) -> dict:
+def _following_row(
+    kind: str,
+    a: str,
+    v: str,
+    answers: int,
+    pooled: pd.Series,
+    d: np.ndarray,
+    n_resamples: int,
+    n_bootstrap: int,
+    rng: np.random.Generator,
+) -> dict:
     t_low, t_high = _t_interval(d)
     b_low, b_high = _bootstrap_mean_ci(d, n_bootstrap, rng)
     p, method = sign_flip_test(d, n_resamples=n_resamples, rng=rng)
-    return {"row": kind, "audio": a, "visual": v, "answers": answers, "participants": len(d),
-            "pV": pooled["pV"], "pA": pooled["pA"], "pO": pooled["pO"],
-            "D": float(d.mean()), "D_t_low": t_low, "D_t_high": t_high,
-            "D_boot_low": b_low, "D_boot_high": b_high, "p": p, "method": method}
+    return {
+        "row": kind,
+        "audio": a,
+        "visual": v,
+        "answers": answers,
+        "participants": len(d),
+        "pV": pooled["pV"],
+        "pA": pooled["pA"],
+        "pO": pooled["pO"],
+        "D": float(d.mean()),
+        "D_t_low": t_low,
+        "D_t_high": t_high,
+        "D_boot_low": b_low,
+        "D_boot_high": b_high,
+        "p": p,
+        "method": method,
+    }
 
 
 def _fit_gee(formula: str, inc: pd.DataFrame, participant: str, family) -> tuple[object, str]:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ConvergenceWarning)
-        model = smf.gee(formula, groups=participant, data=inc, family=family,
-                        cov_struct=sm.cov_struct.Exchangeable())
+        model = smf.gee(
+            formula,
+            groups=participant,
+            data=inc,
+            family=family,
+            cov_struct=sm.cov_struct.Exchangeable(),
+        )
         result = model.fit(cov_type="bias_reduced")
-    notes = sorted({str(w.message).splitlines()[0] for w in caught
-                    if issubclass(w.category, ConvergenceWarning)})
+    notes = sorted(
+        {
+            str(w.message).splitlines()[0]
+            for w in caught
+            if issubclass(w.category, ConvergenceWarning)
+        }
+    )
     return result, "; ".join(notes)
 
 
@@ -229,19 +285,31 @@ def gee_mean_score(inc: pd.DataFrame, *, participant: str = "participant") -> di
     """
     data = inc[[participant, "score"]].rename(columns={participant: "cluster"})
     if data["cluster"].nunique() < 2:
-        return {"D": float(data["score"].mean()), "D_t_low": np.nan, "D_t_high": np.nan,
-                "D_boot_low": np.nan, "D_boot_high": np.nan, "p": np.nan,
-                "method": "GEE needs at least two participants"}
+        return {
+            "D": float(data["score"].mean()),
+            "D_t_low": np.nan,
+            "D_t_high": np.nan,
+            "D_boot_low": np.nan,
+            "D_boot_high": np.nan,
+            "p": np.nan,
+            "method": "GEE needs at least two participants",
+        }
     result, note = _fit_gee("score ~ 1", data, "cluster", sm.families.Gaussian())
     estimate, se = float(result.params.iloc[0]), float(result.bse.iloc[0])
-    return {"D": estimate, "D_t_low": estimate - 1.959964 * se,
-            "D_t_high": estimate + 1.959964 * se, "D_boot_low": np.nan,
-            "D_boot_high": np.nan, "p": float(result.pvalues.iloc[0]),
-            "method": "GEE, exchangeable, bias-reduced SE" + (f" ({note})" if note else "")}
+    return {
+        "D": estimate,
+        "D_t_low": estimate - 1.959964 * se,
+        "D_t_high": estimate + 1.959964 * se,
+        "D_boot_low": np.nan,
+        "D_boot_high": np.nan,
+        "p": float(result.pvalues.iloc[0]),
+        "method": "GEE, exchangeable, bias-reduced SE" + (f" ({note})" if note else ""),
+    }
 
 
-def following_gee(inc: pd.DataFrame, *, participant: str, audio: str, visual: str,
-                  context: str | None = None) -> pd.DataFrame:
+def following_gee(
+    inc: pd.DataFrame, *, participant: str, audio: str, visual: str, context: str | None = None
+) -> pd.DataFrame:
     """Fit the clustered logit of following the face on incongruent answers.
 
     ``follow_visual ~ C(context) + C(audio) + C(visual)``, binomial GEE, exchangeable working
@@ -268,14 +336,55 @@ def following_gee(inc: pd.DataFrame, *, participant: str, audio: str, visual: st
     for col in ("a", "v", "ctx"):
         if col in data:
             data[col] = data[col].astype(str)
-    result, note = _fit_gee("follow_visual ~ " + " + ".join(terms), data, "cluster",
-                            sm.families.Binomial())
-    out = pd.DataFrame({"term": result.params.index, "estimate": result.params.to_numpy(),
-                        "se": result.bse.to_numpy(), "z": result.tvalues.to_numpy(),
-                        "p": result.pvalues.to_numpy()})
+    result, note = _fit_gee(
+        "follow_visual ~ " + " + ".join(terms), data, "cluster", sm.families.Binomial()
+    )
+    out = pd.DataFrame(
+        {
+            "term": result.params.index,
+            "estimate": result.params.to_numpy(),
+            "se": result.bse.to_numpy(),
+            "z": result.tvalues.to_numpy(),
+            "p": result.pvalues.to_numpy(),
+        }
+    )
     out["odds_ratio"] = np.exp(out["estimate"])
-    out["term"] = (out["term"].str.replace("C(ctx)", context or "context", regex=False)
-                   .str.replace("C(a)", audio, regex=False)
-                   .str.replace("C(v)", visual, regex=False))
+    out["term"] = (
+        out["term"]
+        .str.replace("C(ctx)", context or "context", regex=False)
+        .str.replace("C(a)", audio, regex=False)
+        .str.replace("C(v)", visual, regex=False)
+    )
     out["note"] = note
     return out
+
+
+def following_intervals(by_participant: pd.DataFrame) -> pd.DataFrame:
+    """Return participant means of pV, pA, pO per pair with 95 % t intervals (for plots).
+
+    Parameters
+    ----------
+    by_participant : DataFrame
+        Output of :func:`following_by_participant`.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``audio, visual, measure, mean, ci_low, ci_high``.
+    """
+    rows = []
+    for (a, v), part in by_participant.groupby(["audio", "visual"], observed=True, sort=True):
+        for measure in ("pV", "pA", "pO"):
+            values = part[measure].to_numpy(dtype=float)
+            low, high = _t_interval(values)
+            rows.append(
+                {
+                    "audio": a,
+                    "visual": v,
+                    "measure": measure,
+                    "mean": float(values.mean()),
+                    "ci_low": low,
+                    "ci_high": high,
+                }
+            )
+    return pd.DataFrame(rows)

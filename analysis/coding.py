@@ -58,7 +58,8 @@ def codes_of(values: pd.Series, levels: Sequence[str], *, column: str) -> np.nda
         shown = sorted({str(v) for v in bad.head(1000)})[:5]
         raise AnalysisInputError(
             f"column {column!r}: {len(bad)} value(s) empty or not among the levels {levels}, "
-            f"e.g. {shown}")
+            f"e.g. {shown}"
+        )
     return codes
 
 

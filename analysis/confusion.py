@@ -115,8 +115,9 @@ def confusion_wide(cm: pd.DataFrame, *, value: str = "percent") -> pd.DataFrame:
     """
     order = {col: list(dict.fromkeys(cm[col])) for col in ("audio", "visual", "response")}
     wide = cm.pivot(index=["audio", "response"], columns="visual", values=value)
-    wide = wide.reindex(pd.MultiIndex.from_product([order["audio"], order["response"]],
-                                                   names=["audio", "response"]))
+    wide = wide.reindex(
+        pd.MultiIndex.from_product([order["audio"], order["response"]], names=["audio", "response"])
+    )
     return wide[order["visual"]]
 
 
@@ -155,19 +156,22 @@ def channel_recognition(cm: pd.DataFrame, *, fixed: str, level: str) -> pd.DataF
         Columns ``varying_channel, varying, response, count, n, percent, matches_varying``.
     """
     if fixed not in ("audio", "visual"):
-        raise AnalysisInputError(f"channel_recognition: fixed must be 'audio' or 'visual', "
-                                 f"not {fixed!r}")
+        raise AnalysisInputError(
+            f"channel_recognition: fixed must be 'audio' or 'visual', not {fixed!r}"
+        )
     varying = "visual" if fixed == "audio" else "audio"
     part = cm.loc[cm[fixed] == level]
     if part.empty:
         raise AnalysisInputError(f"channel_recognition: no {fixed} level {level!r}")
-    out = pd.DataFrame({
-        "varying_channel": varying,
-        "varying": part[varying].to_numpy(),
-        "response": part["response"].to_numpy(),
-        "count": part["count"].to_numpy(),
-        "n": part["n"].to_numpy(),
-        "percent": part["percent"].to_numpy(),
-    })
+    out = pd.DataFrame(
+        {
+            "varying_channel": varying,
+            "varying": part[varying].to_numpy(),
+            "response": part["response"].to_numpy(),
+            "count": part["count"].to_numpy(),
+            "n": part["n"].to_numpy(),
+            "percent": part["percent"].to_numpy(),
+        }
+    )
     out["matches_varying"] = out["varying"] == out["response"]
     return out

@@ -50,9 +50,13 @@ def context_counts(
     """
     c_levels = levels_of(df[context], context_levels)
     r_levels = levels_of(df[response], labels)
-    table = count_cells([codes_of(df[context], c_levels, column=context),
-                         codes_of(df[response], r_levels, column=response)],
-                        [len(c_levels), len(r_levels)]).astype(float)
+    table = count_cells(
+        [
+            codes_of(df[context], c_levels, column=context),
+            codes_of(df[response], r_levels, column=response),
+        ],
+        [len(c_levels), len(r_levels)],
+    ).astype(float)
     expected, residuals = _expected_and_residuals(table)
     index = pd.MultiIndex.from_product([c_levels, r_levels], names=["context", "response"])
     out = index.to_frame(index=False)
@@ -131,28 +135,44 @@ def context_tests(
     table = table[table.sum(axis=1) > 0][:, table.sum(axis=0) > 0]
     if table.shape[0] < 2 or table.shape[1] < 2:
         raise AnalysisInputError(
-            "context test: need at least two context levels and two responses with answers")
+            "context test: need at least two context levels and two responses with answers"
+        )
     n_total = table.sum()
     pearson = stats.chi2_contingency(table, correction=False)
     g = stats.chi2_contingency(table, correction=False, lambda_="log-likelihood")
     v = stats.contingency.association(table, method="cramer", correction=False)
     monte = stats.chi2_contingency(
-        table, correction=False,
-        method=stats.MonteCarloMethod(n_resamples=n_resamples, rng=rng))
+        table, correction=False, method=stats.MonteCarloMethod(n_resamples=n_resamples, rng=rng)
+    )
     expected = pearson.expected_freq
     share5 = float((expected >= 5).mean())
     cochran_ok = share5 >= 0.8 and bool((expected >= 1).all())
     dof = int(pearson.dof)
     rows = [
-        ("Pearson chi-square", pearson.statistic, dof, pearson.pvalue,
-         f"N = {int(n_total)}; pooled answers, descriptive (answers are clustered)"),
+        (
+            "Pearson chi-square",
+            pearson.statistic,
+            dof,
+            pearson.pvalue,
+            f"N = {int(n_total)}; pooled answers, descriptive (answers are clustered)",
+        ),
         ("G-test (likelihood ratio)", g.statistic, dof, g.pvalue, "pooled, descriptive"),
         ("Cramer's V", v, np.nan, np.nan, "effect size"),
-        ("Monte Carlo chi-square", monte.statistic, np.nan, monte.pvalue,
-         f"B = {n_resamples} tables with the observed margins"),
-        ("Cochran's rule", share5, np.nan, np.nan,
-         ("met" if cochran_ok else "not met: use the Monte Carlo or permutation p")
-         + f" ({share5:.0%} of expected counts >= 5, min {expected.min():.2f})"),
+        (
+            "Monte Carlo chi-square",
+            monte.statistic,
+            np.nan,
+            monte.pvalue,
+            f"B = {n_resamples} tables with the observed margins",
+        ),
+        (
+            "Cochran's rule",
+            share5,
+            np.nan,
+            np.nan,
+            ("met" if cochran_ok else "not met: use the Monte Carlo or permutation p")
+            + f" ({share5:.0%} of expected counts >= 5, min {expected.min():.2f})",
+        ),
     ]
     return pd.DataFrame(rows, columns=["test", "statistic", "df", "p", "note"])
 
@@ -219,15 +239,27 @@ def stratified_permutation_g(
     observed = g_statistic(count_cells([c, r], shape))
     null = _permuted_g(c, r, block, shape, n_permutations, rng)
     p = (1 + int(np.sum(null >= observed - 1e-9 * max(1.0, observed)))) / (n_permutations + 1)
-    return pd.DataFrame([{
-        "test": "Stratified permutation G (primary)",
-        "statistic": observed, "df": np.nan, "p": p,
-        "note": f"B = {n_permutations}; context shuffled within {' x '.join(strata)}",
-    }])
+    return pd.DataFrame(
+        [
+            {
+                "test": "Stratified permutation G (primary)",
+                "statistic": observed,
+                "df": np.nan,
+                "p": p,
+                "note": f"B = {n_permutations}; context shuffled within {' x '.join(strata)}",
+            }
+        ]
+    )
 
 
-def _permuted_g(c: np.ndarray, r: np.ndarray, block: np.ndarray, shape: tuple[int, int],
-                n_permutations: int, rng: np.random.Generator) -> np.ndarray:
+def _permuted_g(
+    c: np.ndarray,
+    r: np.ndarray,
+    block: np.ndarray,
+    shape: tuple[int, int],
+    n_permutations: int,
+    rng: np.random.Generator,
+) -> np.ndarray:
     n_cells = shape[0] * shape[1]
     order = np.lexsort((r, c, block))
     c, r, block = c[order], r[order], block[order]
@@ -237,16 +269,20 @@ def _permuted_g(c: np.ndarray, r: np.ndarray, block: np.ndarray, shape: tuple[in
     for size in np.unique(sizes[sizes > 0]):
         rows = row_size == size
         if size <= MAX_ENUMERATED_BLOCK and float(n_cells) ** size < 2.0**62:
-            tables += _enumerated_tables(c[rows], r[rows], int(size), shape,
-                                         n_permutations, rng)
+            tables += _enumerated_tables(c[rows], r[rows], int(size), shape, n_permutations, rng)
         else:
-            tables += _shuffled_tables(c[rows], r[rows], block[rows], shape,
-                                       n_permutations, rng)
+            tables += _shuffled_tables(c[rows], r[rows], block[rows], shape, n_permutations, rng)
     return g_statistic(tables.reshape(n_permutations, *shape))
 
 
-def _enumerated_tables(c: np.ndarray, r: np.ndarray, size: int, shape: tuple[int, int],
-                       n_permutations: int, rng: np.random.Generator) -> np.ndarray:
+def _enumerated_tables(
+    c: np.ndarray,
+    r: np.ndarray,
+    size: int,
+    shape: tuple[int, int],
+    n_permutations: int,
+    rng: np.random.Generator,
+) -> np.ndarray:
     n_cells = shape[0] * shape[1]
     cs, rs = c.reshape(-1, size), r.reshape(-1, size)
     pair = cs * shape[1] + rs
@@ -271,8 +307,14 @@ def _enumerated_tables(c: np.ndarray, r: np.ndarray, size: int, shape: tuple[int
     return out
 
 
-def _shuffled_tables(c: np.ndarray, r: np.ndarray, block: np.ndarray, shape: tuple[int, int],
-                     n_permutations: int, rng: np.random.Generator) -> np.ndarray:
+def _shuffled_tables(
+    c: np.ndarray,
+    r: np.ndarray,
+    block: np.ndarray,
+    shape: tuple[int, int],
+    n_permutations: int,
+    rng: np.random.Generator,
+) -> np.ndarray:
     out = np.empty((n_permutations, shape[0] * shape[1]))
     for b in range(n_permutations):
         shuffled = c[np.lexsort((rng.random(len(c)), block))]

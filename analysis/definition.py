@@ -88,8 +88,10 @@ def factor_levels(definition: dict[str, Any] | None) -> dict[str, list[str]]:
     dict of str to list of str
     """
     factors = (definition or {}).get("factors") or {}
-    return {str(name): [str(v) for v in (spec or {}).get("levels") or []]
-            for name, spec in factors.items()}
+    return {
+        str(name): [str(v) for v in (spec or {}).get("levels") or []]
+        for name, spec in factors.items()
+    }
 
 
 def choice_labels(definition: dict[str, Any] | None) -> list[str]:
@@ -128,8 +130,9 @@ def pairwise_spec(definition: dict[str, Any] | None) -> PairwiseSpec | None:
         conditions = [str(c) for c in block.get("conditions") or []]
         if not conditions:
             conditions = sorted({c for stimuli in pairs.values() for c in stimuli.values()})
-        return PairwiseSpec(block=str(block.get("id", "")), conditions=tuple(conditions),
-                            pairs=pairs)
+        return PairwiseSpec(
+            block=str(block.get("id", "")), conditions=tuple(conditions), pairs=pairs
+        )
     return None
 
 
@@ -162,5 +165,8 @@ def exclusion_rules(definition: dict[str, Any] | None) -> list[str]:
     -------
     list of str
     """
-    return [str(e["rule"]) for e in (definition or {}).get("exclusions") or []
-            if isinstance(e, dict) and "rule" in e]
+    return [
+        str(e["rule"])
+        for e in (definition or {}).get("exclusions") or []
+        if isinstance(e, dict) and "rule" in e
+    ]

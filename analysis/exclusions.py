@@ -60,7 +60,13 @@ def apply_exclusions(
             note = "rule found in the data but not declared in the definition"
         else:
             note = ""
-        rows.append({"rule": rule, "excluded": int(counts.get(rule, 0)),
-                     "evidence_column": evidence, "note": note})
+        rows.append(
+            {
+                "rule": rule,
+                "excluded": int(counts.get(rule, 0)),
+                "evidence_column": evidence,
+                "note": note,
+            }
+        )
     summary = pd.DataFrame(rows, columns=["rule", "excluded", "evidence_column", "note"])
     return kept, summary

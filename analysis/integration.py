@@ -32,9 +32,17 @@ class Fit:
     parameters: int
 
 
-def cell_counts(df: pd.DataFrame, *, audio: str, visual: str, response: str,
-                audio_levels: Sequence[str], visual_levels: Sequence[str],
-                labels: Sequence[str], participant: str | None = None) -> np.ndarray:
+def cell_counts(
+    df: pd.DataFrame,
+    *,
+    audio: str,
+    visual: str,
+    response: str,
+    audio_levels: Sequence[str],
+    visual_levels: Sequence[str],
+    labels: Sequence[str],
+    participant: str | None = None,
+) -> np.ndarray:
     """Count answers per (participant,) audio, visual level and response.
 
     Parameters
@@ -51,9 +59,11 @@ def cell_counts(df: pd.DataFrame, *, audio: str, visual: str, response: str,
     ndarray
         Shape ``(nA, nV, R)`` or ``(P, nA, nV, R)``.
     """
-    codes = [codes_of(df[audio], audio_levels, column=audio),
-             codes_of(df[visual], visual_levels, column=visual),
-             codes_of(df[response], labels, column=response)]
+    codes = [
+        codes_of(df[audio], audio_levels, column=audio),
+        codes_of(df[visual], visual_levels, column=visual),
+        codes_of(df[response], labels, column=response),
+    ]
     sizes = [len(audio_levels), len(visual_levels), len(labels)]
     if participant is not None:
         _, pcodes = np.unique(df[participant].astype(str).to_numpy(), return_inverse=True)
@@ -115,8 +125,10 @@ def fit_single_channel(counts: np.ndarray, *, channel: str) -> Fit:
     margin = counts.sum(axis=axis, keepdims=True)
     totals = margin.sum(axis=-1, keepdims=True)
     probs = np.where(totals > 0, margin / np.maximum(totals, 1), 1.0 / counts.shape[-1])
-    return Fit(np.broadcast_to(probs, counts.shape).copy(),
-               int((totals > 0).sum()) * (counts.shape[-1] - 1))
+    return Fit(
+        np.broadcast_to(probs, counts.shape).copy(),
+        int((totals > 0).sum()) * (counts.shape[-1] - 1),
+    )
 
 
 def fit_flmp(counts: np.ndarray) -> Fit:
@@ -152,8 +164,9 @@ def fit_flmp(counts: np.ndarray) -> Fit:
         grad = design.T @ (n * np.exp(logp) - y)
         return -float(np.sum(y * logp)), grad[:, 1:].ravel()
 
-    probs = _minimise(objective, np.zeros(n_par * (n_r - 1)),
-                      lambda th: _softmax_rows(design, th, n_par, n_r))
+    probs = _minimise(
+        objective, np.zeros(n_par * (n_r - 1)), lambda th: _softmax_rows(design, th, n_par, n_r)
+    )
     return Fit(probs.reshape(counts.shape), n_par * (n_r - 1))
 
 
@@ -163,8 +176,13 @@ def _softmax_rows(design: np.ndarray, theta: np.ndarray, n_par: int, n_r: int) -
 
 
 def _minimise(objective: Callable, start: np.ndarray, predict: Callable) -> np.ndarray:
-    res = optimize.minimize(objective, start, jac=True, method="L-BFGS-B",
-                            options={"maxiter": 20000, "gtol": 1e-9, "ftol": 1e-14})
+    res = optimize.minimize(
+        objective,
+        start,
+        jac=True,
+        method="L-BFGS-B",
+        options={"maxiter": 20000, "gtol": 1e-9, "ftol": 1e-14},
+    )
     return predict(res.x)
 
 
@@ -187,17 +205,34 @@ def fit_wtav(counts: np.ndarray) -> Fit:
     visual = fit_single_channel(counts, channel="visual").probabilities[0, :, :]
     start = np.concatenate([np.log(audio + 0.05).ravel(), np.log(visual + 0.05).ravel(), [0.0]])
 
-    def predict(theta: np.ndarray) -> np.ndarray:
+    def unpack(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         a = special.softmax(theta[: n_a * n_r].reshape(n_a, n_r), axis=1)
-        v = special.softmax(theta[n_a * n_r: -1].reshape(n_v, n_r), axis=1)
-        w = special.expit(theta[-1])
+        v = special.softmax(theta[n_a * n_r : -1].reshape(n_v, n_r), axis=1)
+        return a, v, float(special.expit(theta[-1]))
+
+    def predict(theta: np.ndarray) -> np.ndarray:
+        a, v, w = unpack(theta)
         return w * a[:, None, :] + (1 - w) * v[None, :, :]
 
-    def objective(theta: np.ndarray) -> float:
-        return -log_likelihood(counts, predict(theta))
+    def objective(theta: np.ndarray) -> tuple[float, np.ndarray]:
+        a, v, w = unpack(theta)
+        probs = np.clip(w * a[:, None, :] + (1 - w) * v[None, :, :], 1e-300, None)
+        ratio = counts / probs
+        g_a, g_v = ratio.sum(axis=1), ratio.sum(axis=0)
+        # Chain rule through the softmax: d a_j / d theta_m = a_j (delta_jm - a_m).
+        grad_a = w * a * (g_a - (g_a * a).sum(axis=1, keepdims=True))
+        grad_v = (1 - w) * v * (g_v - (g_v * v).sum(axis=1, keepdims=True))
+        grad_w = w * (1 - w) * float(np.sum(ratio * (a[:, None, :] - v[None, :, :])))
+        value = -log_likelihood(counts, probs)
+        return value, -np.concatenate([grad_a.ravel(), grad_v.ravel(), [grad_w]])
 
-    res = optimize.minimize(objective, start, method="L-BFGS-B",
-                            options={"maxiter": 20000, "gtol": 1e-9, "ftol": 1e-14})
+    res = optimize.minimize(
+        objective,
+        start,
+        jac=True,
+        method="L-BFGS-B",
+        options={"maxiter": 20000, "gtol": 1e-9, "ftol": 1e-14},
+    )
     return Fit(predict(res.x), int((has_a.sum() + has_v.sum() - 1) * (n_r - 1)))
 
 
@@ -228,8 +263,12 @@ def rmsd(counts: np.ndarray, probabilities: np.ndarray) -> float:
     return float(np.sqrt(np.mean((observed - probabilities[used]) ** 2)))
 
 
-def model_table(counts: np.ndarray, *, by_participant: np.ndarray | None = None,
-                rng: np.random.Generator | None = None) -> pd.DataFrame:
+def model_table(
+    counts: np.ndarray,
+    *,
+    by_participant: np.ndarray | None = None,
+    rng: np.random.Generator | None = None,
+) -> pd.DataFrame:
     """Fit every integration model and compare them.
 
     Parameters
@@ -254,13 +293,18 @@ def model_table(counts: np.ndarray, *, by_participant: np.ndarray | None = None,
     for name, fit in MODELS.items():
         result = fit(counts)
         ll = log_likelihood(counts, result.probabilities)
-        rows.append({
-            "model": name, "parameters": result.parameters, "loglik": ll, "neg_loglik": -ll,
-            "AIC": 2 * result.parameters - 2 * ll,
-            "BIC": result.parameters * np.log(n_answers) - 2 * ll,
-            "RMSD": rmsd(counts, result.probabilities),
-            "cv_loglik": _cross_validated(fit, by_participant, folds),
-        })
+        rows.append(
+            {
+                "model": name,
+                "parameters": result.parameters,
+                "loglik": ll,
+                "neg_loglik": -ll,
+                "AIC": 2 * result.parameters - 2 * ll,
+                "BIC": result.parameters * np.log(n_answers) - 2 * ll,
+                "RMSD": rmsd(counts, result.probabilities),
+                "cv_loglik": _cross_validated(fit, by_participant, folds),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -272,8 +316,9 @@ def _folds(by_participant: np.ndarray | None, rng: np.random.Generator | None) -
     return rng.permutation(np.arange(len(by_participant)) % k)
 
 
-def _cross_validated(fit: Callable[[np.ndarray], Fit], by_participant: np.ndarray | None,
-                     folds: np.ndarray) -> float:
+def _cross_validated(
+    fit: Callable[[np.ndarray], Fit], by_participant: np.ndarray | None, folds: np.ndarray
+) -> float:
     if by_participant is None or len(folds) == 0:
         return float("nan")
     total = 0.0
@@ -312,6 +357,14 @@ def lr_tests(models: pd.DataFrame) -> pd.DataFrame:
     for test, restricted, general in pairs:
         lr = max(0.0, 2 * (by_name.loc[general, "loglik"] - by_name.loc[restricted, "loglik"]))
         df = int(by_name.loc[general, "parameters"] - by_name.loc[restricted, "parameters"])
-        rows.append({"test": test, "restricted": restricted, "general": general, "LR": lr,
-                     "df": df, "p": float(stats.chi2.sf(lr, df)) if df > 0 else np.nan})
+        rows.append(
+            {
+                "test": test,
+                "restricted": restricted,
+                "general": general,
+                "LR": lr,
+                "df": df,
+                "p": float(stats.chi2.sf(lr, df)) if df > 0 else np.nan,
+            }
+        )
     return pd.DataFrame(rows)

@@ -12,8 +12,17 @@ from analysis.definition import choice_labels, factor_levels, load_definition, p
 from analysis.errors import AnalysisInputError
 
 ANSWER_COLUMNS = (
-    "experiment", "participant", "block", "kind", "trial", "position", "response",
-    "rt_ms", "replays", "presented_at", "answered_at",
+    "experiment",
+    "participant",
+    "block",
+    "kind",
+    "trial",
+    "position",
+    "response",
+    "rt_ms",
+    "replays",
+    "presented_at",
+    "answered_at",
 )
 PLAYBACK_COLUMNS = ("onset_lag_ms", "played_to_end", "stalls", "autoplay_blocked", "excluded")
 PAIRWISE_COLUMNS = ("pair", "first", "chosen", "chosen_condition")
@@ -74,8 +83,7 @@ def read_export(export_dir: Path) -> Study:
 
 def _read_csv(path: Path) -> pd.DataFrame:
     try:
-        return pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[],
-                           encoding="utf-8")
+        return pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[], encoding="utf-8")
     except pd.errors.EmptyDataError as exc:
         raise AnalysisInputError(f"{path.name} is empty (not even a header)") from exc
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
@@ -111,19 +119,22 @@ def validate_answers(raw: pd.DataFrame, definition: dict[str, Any] | None) -> pd
     unknown_kinds = sorted(set(df["kind"].unique()) - set(KINDS))
     if unknown_kinds:
         raise AnalysisInputError(
-            f"answers.csv: unknown kind(s) {unknown_kinds} in column 'kind' (expected {KINDS})")
+            f"answers.csv: unknown kind(s) {unknown_kinds} in column 'kind' (expected {KINDS})"
+        )
     empty_participant = df["participant"] == ""
     if empty_participant.any():
         raise AnalysisInputError(
             f"answers.csv: {int(empty_participant.sum())} row(s) without a participant id "
-            f"(first at data row {int(empty_participant.values.argmax()) + 1})")
+            f"(first at data row {int(empty_participant.values.argmax()) + 1})"
+        )
     judged = df["kind"].isin(["forced_choice", "pairwise"])
     no_response = judged & (df["response"] == "")
     if no_response.any():
         row = df.loc[no_response].iloc[0]
         raise AnalysisInputError(
             f"answers.csv: {int(no_response.sum())} judged trial(s) without a response, "
-            f"e.g. participant {row['participant']!r}, trial {row['trial']!r}")
+            f"e.g. participant {row['participant']!r}, trial {row['trial']!r}"
+        )
     for column in NUMERIC_COLUMNS:
         if column in df.columns:
             df[column] = _to_number(df[column], column)
@@ -140,7 +151,8 @@ def _to_number(values: pd.Series, column: str) -> pd.Series:
     bad = numbers.isna() & (values != "")
     if bad.any():
         raise AnalysisInputError(
-            f"answers.csv: column {column!r} holds a non-number, e.g. {values[bad].iloc[0]!r}")
+            f"answers.csv: column {column!r} holds a non-number, e.g. {values[bad].iloc[0]!r}"
+        )
     return numbers
 
 
@@ -150,9 +162,13 @@ def _to_levels(values: pd.Series, levels: list[str], column: str) -> pd.Series:
     if unknown:
         raise AnalysisInputError(
             f"answers.csv: unknown level(s) {unknown} in factor column {column!r} "
-            f"(the definition declares {levels})")
-    return pd.Series(pd.Categorical(values.replace("", None), categories=levels, ordered=True),
-                     index=values.index, name=column)
+            f"(the definition declares {levels})"
+        )
+    return pd.Series(
+        pd.Categorical(values.replace("", None), categories=levels, ordered=True),
+        index=values.index,
+        name=column,
+    )
 
 
 def _check_forced_choice(df: pd.DataFrame, definition: dict[str, Any] | None) -> None:
@@ -164,7 +180,8 @@ def _check_forced_choice(df: pd.DataFrame, definition: dict[str, Any] | None) ->
     if unknown:
         raise AnalysisInputError(
             f"answers.csv: unknown response label(s) {unknown} in forced-choice answers "
-            f"(the definition's choices are {labels})")
+            f"(the definition's choices are {labels})"
+        )
 
 
 def _check_pairwise(df: pd.DataFrame, definition: dict[str, Any] | None) -> None:
@@ -174,7 +191,8 @@ def _check_pairwise(df: pd.DataFrame, definition: dict[str, Any] | None) -> None
     missing = [c for c in PAIRWISE_COLUMNS if c not in df.columns]
     if missing:
         raise AnalysisInputError(
-            f"answers.csv has pairwise answers but lacks the column(s) {', '.join(missing)}")
+            f"answers.csv has pairwise answers but lacks the column(s) {', '.join(missing)}"
+        )
     spec = pairwise_spec(definition)
     if spec is None:
         return
@@ -183,11 +201,13 @@ def _check_pairwise(df: pd.DataFrame, definition: dict[str, Any] | None) -> None
         if pair not in spec.pairs:
             raise AnalysisInputError(
                 f"answers.csv: unknown pair {pair!r} (the definition's pairs are "
-                f"{list(spec.pairs)})")
+                f"{list(spec.pairs)})"
+            )
         if chosen not in spec.pairs[pair]:
             raise AnalysisInputError(
                 f"answers.csv: pair {pair!r} has unknown chosen stimulus {chosen!r} "
-                f"(expected one of {list(spec.pairs[pair])})")
+                f"(expected one of {list(spec.pairs[pair])})"
+            )
 
 
 def check_participants(participants: pd.DataFrame, answers: pd.DataFrame) -> None:
@@ -210,9 +230,11 @@ def check_participants(participants: pd.DataFrame, answers: pd.DataFrame) -> Non
     answered = set(answers["participant"].unique())
     status = participants.get("status", pd.Series("", index=participants.index))
     completed = status.str.lower().isin(COMPLETED_STATUSES)
-    silent = participants.loc[completed & ~participants["participant"].isin(answered),
-                              "participant"].tolist()
+    silent = participants.loc[
+        completed & ~participants["participant"].isin(answered), "participant"
+    ].tolist()
     if silent:
         raise AnalysisInputError(
             f"participants.csv lists participant(s) {silent} as completed, but answers.csv "
-            "holds no answers from them")
+            "holds no answers from them"
+        )

@@ -61,15 +61,23 @@ def preference_table(
     _check(df, [pair, condition])
     conditions = list(conditions) if conditions else sorted(df[condition].unique())
     pairs = list(pairs) if pairs else sorted(df[pair].unique())
-    counts = (df.groupby([pair, condition], observed=True).size()
-              .reindex(pd.MultiIndex.from_product([pairs, conditions]), fill_value=0))
+    counts = (
+        df.groupby([pair, condition], observed=True)
+        .size()
+        .reindex(pd.MultiIndex.from_product([pairs, conditions]), fill_value=0)
+    )
     rows, p_by_pair = [], {}
     for pid in pairs:
         n = int(counts.loc[pid].sum())
         for cond in conditions:
             k = int(counts.loc[(pid, cond)])
-            row = {"pair": pid, "condition": cond, "count": k, "n": n,
-                   "percent": 100.0 * k / n if n else np.nan}
+            row = {
+                "pair": pid,
+                "condition": cond,
+                "count": k,
+                "n": n,
+                "percent": 100.0 * k / n if n else np.nan,
+            }
             row.update(_intervals(k, n))
             rows.append(row)
         first = int(counts.loc[(pid, conditions[0])])
@@ -87,12 +95,22 @@ def _intervals(k: int, n: int) -> dict[str, float]:
     res = stats.binomtest(k, n, 0.5)
     wilson = res.proportion_ci(method="wilson")
     exact = res.proportion_ci(method="exact")
-    return {"ci_low": 100 * wilson.low, "ci_high": 100 * wilson.high,
-            "ci_exact_low": 100 * exact.low, "ci_exact_high": 100 * exact.high}
+    return {
+        "ci_low": 100 * wilson.low,
+        "ci_high": 100 * wilson.high,
+        "ci_exact_low": 100 * exact.low,
+        "ci_exact_high": 100 * exact.high,
+    }
 
 
-def position_table(df: pd.DataFrame, *, pair: str = "pair", first: str = "first",
-                   chosen: str = "chosen", participant: str = "participant") -> pd.DataFrame:
+def position_table(
+    df: pd.DataFrame,
+    *,
+    pair: str = "pair",
+    first: str = "first",
+    chosen: str = "chosen",
+    participant: str = "participant",
+) -> pd.DataFrame:
     """Rate at which the first-shown (A, left) stimulus was chosen, per pair and overall.
 
     Parameters
@@ -117,16 +135,34 @@ def position_table(df: pd.DataFrame, *, pair: str = "pair", first: str = "first"
     for pid, flags in groups:
         k, n = int(flags.sum()), len(flags)
         wilson = stats.binomtest(k, n, 0.5).proportion_ci(method="wilson")
-        note = ("pooled over pairs: descriptive, participants judged several pairs"
-                if pid == "all pairs" and repeated else "exact binomial vs .5")
-        rows.append({"pair": pid, "n": n, "chose_first": k, "percent": 100 * k / n,
-                     "ci_low": 100 * wilson.low, "ci_high": 100 * wilson.high,
-                     "p": stats.binomtest(k, n, 0.5).pvalue, "note": note})
+        note = (
+            "pooled over pairs: descriptive, participants judged several pairs"
+            if pid == "all pairs" and repeated
+            else "exact binomial vs .5"
+        )
+        rows.append(
+            {
+                "pair": pid,
+                "n": n,
+                "chose_first": k,
+                "percent": 100 * k / n,
+                "ci_low": 100 * wilson.low,
+                "ci_high": 100 * wilson.high,
+                "p": stats.binomtest(k, n, 0.5).pvalue,
+                "note": note,
+            }
+        )
     return pd.DataFrame(rows)
 
 
-def order_model(df: pd.DataFrame, *, condition: str = "chosen_condition", first: str = "first",
-                chosen: str = "chosen", target: str) -> pd.DataFrame:
+def order_model(
+    df: pd.DataFrame,
+    *,
+    condition: str = "chosen_condition",
+    first: str = "first",
+    chosen: str = "chosen",
+    target: str,
+) -> pd.DataFrame:
     """Fit logit P(target chosen) = b0 + b1 x order, order = +.5 when target was shown first.
 
     b0 is the order-balanced preference, b1 the position effect (Bradley-Terry with an order
@@ -156,13 +192,25 @@ def order_model(df: pd.DataFrame, *, condition: str = "chosen_condition", first:
         warnings.simplefilter("always", RuntimeWarning)
         result = sm.GLM(y, x, family=sm.families.Binomial()).fit()
     note = "; ".join(sorted({str(w.message).splitlines()[0] for w in caught}))
-    return pd.DataFrame({"term": [f"b0: {target} (order-balanced)", "b1: shown first"],
-                         "estimate": result.params, "se": result.bse, "z": result.tvalues,
-                         "p": result.pvalues, "note": note})
+    return pd.DataFrame(
+        {
+            "term": [f"b0: {target} (order-balanced)", "b1: shown first"],
+            "estimate": result.params,
+            "se": result.bse,
+            "z": result.tvalues,
+            "p": result.pvalues,
+            "note": note,
+        }
+    )
 
 
-def listener_preference(df: pd.DataFrame, *, participant: str = "participant",
-                        condition: str = "chosen_condition", target: str) -> pd.DataFrame:
+def listener_preference(
+    df: pd.DataFrame,
+    *,
+    participant: str = "participant",
+    condition: str = "chosen_condition",
+    target: str,
+) -> pd.DataFrame:
     """Test, with listeners as the unit, whether they prefer ``target`` across pairs.
 
     Parameters
@@ -181,8 +229,17 @@ def listener_preference(df: pd.DataFrame, *, participant: str = "participant",
     _check(df, [participant, condition])
     share = df.assign(y=df[condition] == target).groupby(participant)["y"].mean()
     statistic, p = sign_test(share.to_numpy(), mu0=0.5)
-    return pd.DataFrame([{
-        "target": target, "listeners": len(share), "mean_percent": 100 * share.mean(),
-        "above_half": int((share > 0.5).sum()), "below_half": int((share < 0.5).sum()),
-        "ties": int((share == 0.5).sum()), "sign_statistic": float(statistic), "p": float(p),
-    }])
+    return pd.DataFrame(
+        [
+            {
+                "target": target,
+                "listeners": len(share),
+                "mean_percent": 100 * share.mean(),
+                "above_half": int((share > 0.5).sum()),
+                "below_half": int((share < 0.5).sum()),
+                "ties": int((share == 0.5).sum()),
+                "sign_statistic": float(statistic),
+                "p": float(p),
+            }
+        ]
+    )

@@ -14,8 +14,9 @@ from analysis.errors import AnalysisInputError
 from analysis.multiple import adjust_p
 
 
-def congruent_answers(df: pd.DataFrame, *, audio: str, visual: str,
-                      labels: Sequence[str]) -> pd.DataFrame:
+def congruent_answers(
+    df: pd.DataFrame, *, audio: str, visual: str, labels: Sequence[str]
+) -> pd.DataFrame:
     """Keep the answers to congruent stimuli (same level in both channels, a choice label).
 
     Parameters
@@ -34,8 +35,9 @@ def congruent_answers(df: pd.DataFrame, *, audio: str, visual: str,
     return df.loc[(a == df[visual].astype(str)) & a.isin(list(labels))]
 
 
-def participant_matrices(df: pd.DataFrame, *, participant: str, stimulus: str, response: str,
-                         labels: Sequence[str]) -> tuple[list[str], np.ndarray]:
+def participant_matrices(
+    df: pd.DataFrame, *, participant: str, stimulus: str, response: str, labels: Sequence[str]
+) -> tuple[list[str], np.ndarray]:
     """Count stimulus x response per participant.
 
     Parameters
@@ -52,8 +54,14 @@ def participant_matrices(df: pd.DataFrame, *, participant: str, stimulus: str, r
     """
     ids, pcodes = np.unique(df[participant].astype(str).to_numpy(), return_inverse=True)
     k = len(labels)
-    counts = count_cells([pcodes, codes_of(df[stimulus], labels, column=stimulus),
-                          codes_of(df[response], labels, column=response)], [len(ids), k, k])
+    counts = count_cells(
+        [
+            pcodes,
+            codes_of(df[stimulus], labels, column=stimulus),
+            codes_of(df[response], labels, column=response),
+        ],
+        [len(ids), k, k],
+    )
     return ids.tolist(), counts
 
 
@@ -81,8 +89,15 @@ def unbiased_hit_rates(counts: np.ndarray) -> dict[str, np.ndarray]:
         hu = np.where((stimuli > 0) & (uses > 0), hits**2 / (stimuli * uses), 0.0)
         hu = np.where(stimuli > 0, hu, np.nan)
         pc = np.where(total > 0, stimuli * uses / total**2, np.nan)
-    return {"hits": hits, "stimuli": stimuli, "uses": uses, "total": total,
-            "H": h, "Hu": hu, "pc": pc}
+    return {
+        "hits": hits,
+        "stimuli": stimuli,
+        "uses": uses,
+        "total": total,
+        "H": h,
+        "Hu": hu,
+        "pc": pc,
+    }
 
 
 def one_vs_rest_dprime(counts: np.ndarray) -> np.ndarray:
@@ -134,15 +149,21 @@ def mafc_dprime(p_correct: float, m: int) -> float:
 
     def proportion(d: float) -> float:
         value, _ = integrate.quad(
-            lambda x: stats.norm.pdf(x - d) * stats.norm.cdf(x) ** (m - 1), -np.inf, np.inf)
+            lambda x: stats.norm.pdf(x - d) * stats.norm.cdf(x) ** (m - 1), -np.inf, np.inf
+        )
         return value - p_correct
 
     return float(optimize.brentq(proportion, -10.0, 15.0, xtol=1e-10))
 
 
 def recognition_by_participant(
-    df: pd.DataFrame, *, participant: str = "participant", audio: str = "audio",
-    visual: str = "visual", response: str = "response", labels: Sequence[str],
+    df: pd.DataFrame,
+    *,
+    participant: str = "participant",
+    audio: str = "audio",
+    visual: str = "visual",
+    response: str = "response",
+    labels: Sequence[str],
 ) -> pd.DataFrame:
     """Compute H, Hu and pc per participant and emotion on the congruent stimuli.
 
@@ -163,18 +184,21 @@ def recognition_by_participant(
     cong = congruent_answers(df, audio=audio, visual=visual, labels=labels)
     if cong.empty:
         raise AnalysisInputError("recognition: no answers to congruent stimuli")
-    ids, counts = participant_matrices(cong, participant=participant, stimulus=audio,
-                                       response=response, labels=labels)
+    ids, counts = participant_matrices(
+        cong, participant=participant, stimulus=audio, response=response, labels=labels
+    )
     measures = unbiased_hit_rates(counts)
-    out = pd.DataFrame({"participant": np.repeat(ids, len(labels)),
-                        "emotion": np.tile(list(labels), len(ids))})
+    out = pd.DataFrame(
+        {"participant": np.repeat(ids, len(labels)), "emotion": np.tile(list(labels), len(ids))}
+    )
     for name, values in measures.items():
         out[name] = values.ravel()
     return out
 
 
-def recognition_table(by_participant: pd.DataFrame, pooled_counts: np.ndarray,
-                      labels: Sequence[str]) -> pd.DataFrame:
+def recognition_table(
+    by_participant: pd.DataFrame, pooled_counts: np.ndarray, labels: Sequence[str]
+) -> pd.DataFrame:
     """Summarise congruent recognition per emotion and test Hu against chance.
 
     Per emotion: pooled H, Hu and pc; participant mean, SD and range of Hu; a paired
@@ -198,18 +222,31 @@ def recognition_table(by_participant: pd.DataFrame, pooled_counts: np.ndarray,
     dprime = one_vs_rest_dprime(pooled_counts)
     rows = []
     for i, emotion in enumerate(labels):
-        part = by_participant.loc[(by_participant["emotion"] == emotion)
-                                  & by_participant["stimuli"].gt(0)]
+        part = by_participant.loc[
+            (by_participant["emotion"] == emotion) & by_participant["stimuli"].gt(0)
+        ]
         t, p, p_wilcoxon = _paired_arcsine_test(part["Hu"].to_numpy(), part["pc"].to_numpy())
-        rows.append({
-            "emotion": emotion, "hits": int(pooled["hits"][i]),
-            "n": int(pooled["stimuli"][i]), "H": pooled["H"][i], "Hu": pooled["Hu"][i],
-            "pc": pooled["pc"][i], "participants": len(part),
-            "Hu_mean": part["Hu"].mean(), "Hu_sd": part["Hu"].std(ddof=1),
-            "Hu_min": part["Hu"].min(), "Hu_max": part["Hu"].max(),
-            "pc_mean": part["pc"].mean(), "t": t, "df": len(part) - 1, "p": p,
-            "p_wilcoxon": p_wilcoxon, "dprime_one_vs_rest": dprime[i],
-        })
+        rows.append(
+            {
+                "emotion": emotion,
+                "hits": int(pooled["hits"][i]),
+                "n": int(pooled["stimuli"][i]),
+                "H": pooled["H"][i],
+                "Hu": pooled["Hu"][i],
+                "pc": pooled["pc"][i],
+                "participants": len(part),
+                "Hu_mean": part["Hu"].mean(),
+                "Hu_sd": part["Hu"].std(ddof=1),
+                "Hu_min": part["Hu"].min(),
+                "Hu_max": part["Hu"].max(),
+                "pc_mean": part["pc"].mean(),
+                "t": t,
+                "df": len(part) - 1,
+                "p": p,
+                "p_wilcoxon": p_wilcoxon,
+                "dprime_one_vs_rest": dprime[i],
+            }
+        )
     out = pd.DataFrame(rows)
     out["p_holm"] = adjust_p(out["p"], method="holm")
     return out
@@ -263,7 +300,11 @@ def agreement_table(pooled_counts: np.ndarray) -> pd.DataFrame:
         ("chance-corrected accuracy", (accuracy - 1 / k) / (1 - 1 / k), 0.0, "(P - 1/k)/(1 - 1/k)"),
         ("Cohen's kappa", kappa, 0.0, f"Pe = {expected:.3f}"),
         ("Rosenthal-Rubin pi", pi, 0.5, "chance .5 for every k"),
-        ("m-alternative d'", mafc_dprime(accuracy, k), 0.0,
-         f"m = {k}; assumes no bias and equal confusability (secondary)"),
+        (
+            "m-alternative d'",
+            mafc_dprime(accuracy, k),
+            0.0,
+            f"m = {k}; assumes no bias and equal confusability (secondary)",
+        ),
     ]
     return pd.DataFrame(rows, columns=["measure", "value", "chance", "note"])

@@ -74,8 +74,11 @@ def resolve_roles(
     chosen = {role: given[role] or declared.get(role) for role in ROLE_FLAGS}
     missing = [role for role in ("audio", "visual") if not chosen[role]]
     if missing:
-        where = "there is no experiment definition" if definition is None else (
-            "the definition declares no factor with role " + " or ".join(map(repr, missing)))
+        where = (
+            "there is no experiment definition"
+            if definition is None
+            else ("the definition declares no factor with role " + " or ".join(map(repr, missing)))
+        )
         raise AnalysisInputError(
             f"cannot tell which factors are the audio, visual and context channels: {where}; "
             "give --audio-factor NAME --visual-factor NAME and (if the study has one) "
@@ -88,5 +91,6 @@ def resolve_roles(
             f"one factor cannot play two roles: audio={chosen['audio']!r}, "
             f"visual={chosen['visual']!r}, context={chosen['context']!r}"
         )
-    return Roles(audio=str(chosen["audio"]), visual=str(chosen["visual"]),
-                 context=chosen["context"])
+    return Roles(
+        audio=str(chosen["audio"]), visual=str(chosen["visual"]), context=chosen["context"]
+    )

@@ -12,8 +12,13 @@ from analysis.definition import QuestionSpec
 CLOSED_TYPES = frozenset({"yes_no", "choice", "scale", "number"})
 
 
-def questionnaire_counts(df: pd.DataFrame, *, questions: Sequence[QuestionSpec],
-                         question: str = "trial", response: str = "response") -> pd.DataFrame:
+def questionnaire_counts(
+    df: pd.DataFrame,
+    *,
+    questions: Sequence[QuestionSpec],
+    question: str = "trial",
+    response: str = "response",
+) -> pd.DataFrame:
     """Count the answers to each closed question (yes/no, choice, scale).
 
     Parameters
@@ -42,13 +47,26 @@ def questionnaire_counts(df: pd.DataFrame, *, questions: Sequence[QuestionSpec],
         levels = ["yes", "no"] if kind == "yes_no" else sorted(counts.index)
         for answer in dict.fromkeys([*levels, *counts.index]):
             k = int(counts.get(answer, 0))
-            rows.append({"question": qid, "answer": answer, "count": k, "n": len(given),
-                         "percent": 100 * k / len(given) if len(given) else np.nan})
+            rows.append(
+                {
+                    "question": qid,
+                    "answer": answer,
+                    "count": k,
+                    "n": len(given),
+                    "percent": 100 * k / len(given) if len(given) else np.nan,
+                }
+            )
     return pd.DataFrame(rows, columns=["question", "answer", "count", "n", "percent"])
 
 
-def comments(df: pd.DataFrame, *, questions: Sequence[QuestionSpec], question: str = "trial",
-             response: str = "response", participant: str = "participant") -> pd.DataFrame:
+def comments(
+    df: pd.DataFrame,
+    *,
+    questions: Sequence[QuestionSpec],
+    question: str = "trial",
+    response: str = "response",
+    participant: str = "participant",
+) -> pd.DataFrame:
     """List the non-empty answers to open (text) questions.
 
     Parameters
@@ -65,16 +83,18 @@ def comments(df: pd.DataFrame, *, questions: Sequence[QuestionSpec], question: s
     """
     closed = {q.id for q in questions if q.type in CLOSED_TYPES}
     if not questions:
-        closed = set(questionnaire_counts(df, questions=[], question=question,
-                                          response=response)["question"])
+        closed = set(
+            questionnaire_counts(df, questions=[], question=question, response=response)["question"]
+        )
     open_rows = df.loc[~df[question].isin(closed) & (df[response].str.strip() != "")]
     out = open_rows[[question, participant, response]]
     out.columns = ["question", "participant", "text"]
     return out.sort_values(["question", "participant"]).reset_index(drop=True)
 
 
-def participant_summary(participants: pd.DataFrame | None, answers: pd.DataFrame, *,
-                        participant: str = "participant") -> pd.DataFrame:
+def participant_summary(
+    participants: pd.DataFrame | None, answers: pd.DataFrame, *, participant: str = "participant"
+) -> pd.DataFrame:
     """Summarise the sample as a methods section gives it.
 
     Parameters
@@ -95,8 +115,9 @@ def participant_summary(participants: pd.DataFrame | None, answers: pd.DataFrame
     with_answers = set(answers[participant].astype(str).unique())
     rows = [("participants with answers", str(len(with_answers)))]
     if participants is None:
-        return pd.DataFrame(rows + [("participants.csv", "not in the export")],
-                            columns=["measure", "value"])
+        return pd.DataFrame(
+            rows + [("participants.csv", "not in the export")], columns=["measure", "value"]
+        )
     people = participants.loc[participants[participant].astype(str).isin(with_answers)]
     listed_without = len(participants) - len(people)
     if listed_without:
@@ -108,22 +129,35 @@ def participant_summary(participants: pd.DataFrame | None, answers: pd.DataFrame
     if "age" in people:
         age = pd.to_numeric(people["age"], errors="coerce").dropna()
         if len(age):
-            rows.append(("age", f"{age.min():g}-{age.max():g} (median {age.median():g}, "
-                                f"M = {age.mean():.1f}, SD = {age.std(ddof=1):.1f})"
-                         if len(age) > 1 else f"{age.iloc[0]:g}"))
+            rows.append(
+                (
+                    "age",
+                    f"{age.min():g}-{age.max():g} (median {age.median():g}, "
+                    f"M = {age.mean():.1f}, SD = {age.std(ddof=1):.1f})"
+                    if len(age) > 1
+                    else f"{age.iloc[0]:g}",
+                )
+            )
     if "native_language" in people:
-        rows.append(("native language", _counts(people["native_language"].str.strip()
-                                                .str.capitalize())))
+        rows.append(
+            ("native language", _counts(people["native_language"].str.strip().str.capitalize()))
+        )
     if {"started_at", "completed_at"} <= set(people.columns):
-        start = pd.to_datetime(people["started_at"].replace("", None), utc=True,
-                               errors="coerce", format="ISO8601")
-        end = pd.to_datetime(people["completed_at"].replace("", None), utc=True,
-                             errors="coerce", format="ISO8601")
+        start = pd.to_datetime(
+            people["started_at"].replace("", None), utc=True, errors="coerce", format="ISO8601"
+        )
+        end = pd.to_datetime(
+            people["completed_at"].replace("", None), utc=True, errors="coerce", format="ISO8601"
+        )
         minutes = ((end - start).dt.total_seconds() / 60).dropna()
         if len(minutes):
-            rows.append(("median duration (min)",
-                         f"{minutes.median():.1f} (range {minutes.min():.1f}-"
-                         f"{minutes.max():.1f}, n = {len(minutes)})"))
+            rows.append(
+                (
+                    "median duration (min)",
+                    f"{minutes.median():.1f} (range {minutes.min():.1f}-"
+                    f"{minutes.max():.1f}, n = {len(minutes)})",
+                )
+            )
     return pd.DataFrame(rows, columns=["measure", "value"])
 
 

@@ -1,0 +1,427 @@
+"""Figures: each function draws on an Axes (a new one when ``ax`` is None) and returns it.
+
+Colours are Paul Tol's colour-blind-safe "bright" scheme, one colour per emotion label
+throughout; nothing here saves or shows a figure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+
+KNOWN_EMOTIONS = {"neutral": "#BBBBBB", "happy": "#CCBB44", "sad": "#4477AA", "angry": "#EE6677"}
+SPARE_COLOURS = ["#228833", "#66CCEE", "#AA3377", "#000000"]
+CHANNEL_COLOURS = {"pV": "#AA3377", "pA": "#228833", "pO": "#DDDDDD"}
+CHANNEL_NAMES = {"pV": "follows face", "pA": "follows voice", "pO": "neither"}
+
+
+def emotion_colors(labels: Sequence[str]) -> dict[str, str]:
+    """Assign each label its colour: fixed ones for the four emotions, spare ones after.
+
+    Parameters
+    ----------
+    labels : sequence of str
+
+    Returns
+    -------
+    dict of str to str
+
+    Examples
+    --------
+    >>> emotion_colors(["angry", "calm"])
+    {'angry': '#EE6677', 'calm': '#228833'}
+    """
+    spare = iter(SPARE_COLOURS * (1 + len(labels) // len(SPARE_COLOURS)))
+    return {lab: KNOWN_EMOTIONS.get(lab.lower()) or next(spare) for lab in labels}
+
+
+def _axes(ax, size=(8, 4.5)):
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=size, layout="constrained")
+    return ax
+
+
+def _ordered(values: pd.Series) -> list[str]:
+    return list(dict.fromkeys(values.astype(str)))
+
+
+def plot_confusion(cm: pd.DataFrame, *, colors: Mapping[str, str] | None = None, ax=None):
+    """Draw response shares per (audio, visual) stimulus as stacked bars (Table 1).
+
+    The segment whose response matches the face is outlined solid, the one matching the
+    voice dashed.
+
+    Parameters
+    ----------
+    cm : DataFrame
+        Output of :func:`analysis.confusion.confusion_table` (no context column).
+    colors : mapping of str to str, optional
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax, (11, 4.8))
+    audio, visual, labels = _ordered(cm["audio"]), _ordered(cm["visual"]), _ordered(cm["response"])
+    colors = colors or emotion_colors(labels)
+    pct = cm.set_index(["audio", "visual", "response"])["percent"].fillna(0)
+    xs, ticks = [], []
+    for i, a in enumerate(audio):
+        for k, v in enumerate(visual):
+            x = i * (len(visual) + 1) + k
+            xs.append(x)
+            ticks.append(v)
+            bottom = 0.0
+            for r in labels:
+                h = float(pct.loc[(a, v, r)])
+                style = "-" if r == v else "--" if r == a else None
+                ax.bar(
+                    x,
+                    h,
+                    bottom=bottom,
+                    color=colors[r],
+                    width=0.85,
+                    edgecolor="black" if style else "white",
+                    linewidth=1.8 if style else 0.5,
+                    linestyle=style or "-",
+                )
+                bottom += h
+        centre = i * (len(visual) + 1) + (len(visual) - 1) / 2
+        ax.text(centre, -16, f"voice {a}", ha="center", va="top", fontsize=10, fontweight="bold")
+    ax.set_xticks(xs, [f"face\n{t}" for t in ticks], fontsize=8)
+    ax.set_ylim(0, 100)
+    ax.set_ylabel("responses (%)")
+    ax.set_title("Responses per stimulus")
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor=colors[r], edgecolor="white", label=r) for r in labels]
+    handles += [
+        Patch(facecolor="white", edgecolor="black", linewidth=1.8, label="matches face"),
+        Patch(
+            facecolor="white",
+            edgecolor="black",
+            linewidth=1.8,
+            linestyle="--",
+            label="matches voice",
+        ),
+    ]
+    ax.legend(
+        handles=handles,
+        title="response",
+        loc="upper left",
+        bbox_to_anchor=(1.0, 1.0),
+        frameon=False,
+    )
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def plot_context_bias(
+    counts: pd.DataFrame,
+    *,
+    colors: Mapping[str, str] | None = None,
+    critical: float = 1.96,
+    ax=None,
+):
+    """Draw response totals per context level as grouped bars (the paper's Figure 4).
+
+    A ``+`` or ``-`` above a bar marks an adjusted residual beyond ``critical``.
+
+    Parameters
+    ----------
+    counts : DataFrame
+        Output of :func:`analysis.context.context_counts`.
+    colors : mapping of str to str, optional
+    critical : float
+        Residual threshold (1.96; 2.87 is Bonferroni over 12 cells).
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax)
+    contexts, labels = _ordered(counts["context"]), _ordered(counts["response"])
+    colors = colors or emotion_colors(labels)
+    width = 0.8 / len(labels)
+    data = counts.set_index(["context", "response"])
+    for j, r in enumerate(labels):
+        x = np.arange(len(contexts)) + (j - (len(labels) - 1) / 2) * width
+        heights = [int(data.loc[(c, r), "count"]) for c in contexts]
+        ax.bar(x, heights, width=width * 0.95, color=colors[r], label=r, edgecolor="white")
+        for xi, c, h in zip(x, contexts, heights, strict=True):
+            res = data.loc[(c, r), "adjusted_residual"]
+            if pd.notna(res) and abs(res) > critical:
+                ax.text(
+                    xi,
+                    h,
+                    "+" if res > 0 else "\u2212",
+                    ha="center",
+                    va="bottom",
+                    fontsize=12,
+                    fontweight="bold",
+                )
+    ax.set_xticks(np.arange(len(contexts)), [c.replace("_", " ") for c in contexts])
+    ax.set_ylabel("responses (count)")
+    ax.set_xlabel("context")
+    ax.set_title(f"Responses per context (+/\u2212: adjusted residual beyond \u00b1{critical})")
+    ax.legend(title="response", frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def plot_channel_recognition(
+    rec: pd.DataFrame, *, title: str, colors: Mapping[str, str] | None = None, ax=None
+):
+    """Draw response shares per level of the varying channel (the paper's Figures 5 and 6).
+
+    Parameters
+    ----------
+    rec : DataFrame
+        Output of :func:`analysis.confusion.channel_recognition`.
+    title : str
+    colors : mapping of str to str, optional
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax, (7, 4))
+    levels, labels = _ordered(rec["varying"]), _ordered(rec["response"])
+    colors = colors or emotion_colors(labels)
+    width = 0.8 / len(labels)
+    data = rec.set_index(["varying", "response"])["percent"].fillna(0)
+    for j, r in enumerate(labels):
+        x = np.arange(len(levels)) + (j - (len(labels) - 1) / 2) * width
+        heights = [float(data.loc[(lv, r)]) for lv in levels]
+        edges = ["black" if lv == r else "white" for lv in levels]
+        ax.bar(
+            x, heights, width=width * 0.95, color=colors[r], edgecolor=edges, linewidth=1.5, label=r
+        )
+    channel = "face" if rec["varying_channel"].iloc[0] == "visual" else "voice"
+    ax.set_xticks(np.arange(len(levels)), [f"{channel} {lv}" for lv in levels])
+    ax.set_ylim(0, 100)
+    ax.set_ylabel("responses (%)")
+    ax.set_title(title)
+    ax.legend(title="response", frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def plot_response_distribution(
+    cm: pd.DataFrame, *, audio: str, visual: str, colors: Mapping[str, str] | None = None, ax=None
+):
+    """Draw the response distribution of one stimulus (the paper's Figures 7a and 7b).
+
+    Parameters
+    ----------
+    cm : DataFrame
+        Output of :func:`analysis.confusion.confusion_table` (no context column).
+    audio, visual : str
+        The stimulus's levels.
+    colors : mapping of str to str, optional
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax, (4, 3))
+    cell = cm.loc[(cm["audio"].astype(str) == audio) & (cm["visual"].astype(str) == visual)]
+    labels = _ordered(cell["response"])
+    colors = colors or emotion_colors(labels)
+    ax.bar(
+        range(len(labels)),
+        cell["percent"].fillna(0),
+        color=[colors[r] for r in labels],
+        edgecolor="black",
+        linewidth=0.5,
+    )
+    names = [r + ("\n(face)" if r == visual else "\n(voice)" if r == audio else "") for r in labels]
+    ax.set_xticks(range(len(labels)), names, fontsize=8)
+    ax.set_ylim(0, 100)
+    n = int(cell["n"].iloc[0]) if len(cell) else 0
+    ax.set_title(f"face {visual} / voice {audio} (n = {n})", fontsize=9)
+    ax.set_ylabel("responses (%)", fontsize=8)
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def plot_following(
+    intervals: pd.DataFrame,
+    by_participant: pd.DataFrame,
+    *,
+    rng: np.random.Generator | None = None,
+    ax=None,
+):
+    """Draw, per incongruent pair, the shares following face, voice or neither.
+
+    Bars are participant means with 95 % t intervals; dots are participants.
+
+    Parameters
+    ----------
+    intervals : DataFrame
+        Output of :func:`analysis.channels.following_intervals`.
+    by_participant : DataFrame
+        Output of :func:`analysis.channels.following_by_participant`.
+    rng : numpy.random.Generator, optional
+        Horizontal jitter of the dots (fixed seed when not given).
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax, (12, 4.5))
+    rng = rng if rng is not None else np.random.default_rng(0)
+    pairs = list(dict.fromkeys(zip(intervals["audio"], intervals["visual"], strict=True)))
+    width = 0.27
+    for j, measure in enumerate(("pV", "pA", "pO")):
+        part = intervals.loc[intervals["measure"] == measure].set_index(["audio", "visual"])
+        x = np.arange(len(pairs)) + (j - 1) * width
+        means = [100 * part.loc[p, "mean"] for p in pairs]
+        low = [100 * part.loc[p, "ci_low"] for p in pairs]
+        high = [100 * part.loc[p, "ci_high"] for p in pairs]
+        yerr = np.array([np.subtract(means, low), np.subtract(high, means)])
+        ax.bar(
+            x,
+            means,
+            width=width * 0.95,
+            color=CHANNEL_COLOURS[measure],
+            edgecolor="black",
+            linewidth=0.5,
+            hatch="//" if measure == "pO" else None,
+            label=CHANNEL_NAMES[measure],
+        )
+        ax.errorbar(
+            x, means, yerr=np.nan_to_num(yerr), fmt="none", ecolor="black", capsize=2, linewidth=0.8
+        )
+        for xi, (a, v) in zip(x, pairs, strict=True):
+            dots = by_participant.loc[
+                (by_participant["audio"] == a) & (by_participant["visual"] == v), measure
+            ]
+            if len(dots) <= 200:
+                jitter = rng.uniform(-width / 4, width / 4, size=len(dots))
+                ax.scatter(xi + jitter, 100 * dots, s=6, color="black", alpha=0.5, zorder=3)
+    ax.set_xticks(np.arange(len(pairs)), [f"face {v}\nvoice {a}" for a, v in pairs], fontsize=7)
+    ax.set_ylim(0, 105)
+    ax.set_ylabel("answers (%)")
+    ax.set_title("Incongruent stimuli: answers following the face, the voice or neither")
+    ax.legend(frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def plot_hu(by_participant: pd.DataFrame, *, colors: Mapping[str, str] | None = None, ax=None):
+    """Draw Wagner's Hu against its chance pc per emotion, participants joined by lines.
+
+    Parameters
+    ----------
+    by_participant : DataFrame
+        Output of :func:`analysis.recognition.recognition_by_participant`.
+    colors : mapping of str to str, optional
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax, (7, 4))
+    labels = _ordered(by_participant["emotion"])
+    colors = colors or emotion_colors(labels)
+    for i, emotion in enumerate(labels):
+        part = by_participant.loc[
+            (by_participant["emotion"] == emotion) & by_participant["stimuli"].gt(0)
+        ]
+        if len(part) <= 200:
+            for pc, hu in zip(part["pc"], part["Hu"], strict=True):
+                ax.plot(
+                    [i - 0.15, i + 0.15],
+                    [pc, hu],
+                    color=colors[emotion],
+                    alpha=0.6,
+                    linewidth=0.8,
+                    marker="o",
+                    markersize=3,
+                )
+        ax.plot(
+            [i - 0.15, i + 0.15],
+            [part["pc"].mean(), part["Hu"].mean()],
+            color="black",
+            linewidth=2,
+            marker="D",
+            markersize=6,
+        )
+    ax.set_xticks(range(len(labels)), [f"{e}\n(pc | Hu)" for e in labels])
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_ylabel("proportion")
+    ax.set_title("Unbiased hit rate Hu vs chance pc (lines: participants; black: mean)")
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def plot_preference(
+    pref: pd.DataFrame, *, condition: str, colors: Mapping[str, str] | None = None, ax=None
+):
+    """Draw the share choosing ``condition`` per pair as 100 % bars around a 50 % line.
+
+    The full-colour part is ``condition`` (e.g. bimodal), the pale hatched rest the other;
+    error bars are the Wilson 95 % interval.
+
+    Parameters
+    ----------
+    pref : DataFrame
+        Output of :func:`analysis.preference.preference_table`.
+    condition : str
+    colors : mapping of str to str, optional
+        Colour per pair id (pairs named after emotions take the emotion's colour).
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax, (7, 3))
+    part = pref.loc[pref["condition"] == condition].reset_index(drop=True)
+    pairs = part["pair"].astype(str).tolist()
+    colors = colors or emotion_colors(pairs)
+    y = np.arange(len(pairs))
+    share = part["percent"].to_numpy(dtype=float)
+    ax.barh(
+        y,
+        share,
+        color=[colors.get(p, "#777777") for p in pairs],
+        edgecolor="black",
+        linewidth=0.5,
+        label=condition,
+    )
+    others = [c for c in dict.fromkeys(pref["condition"].astype(str)) if c != condition]
+    ax.barh(
+        y,
+        100 - share,
+        left=share,
+        color="white",
+        edgecolor="black",
+        linewidth=0.5,
+        hatch="..",
+        label=" / ".join(others) or "other",
+    )
+    xerr = np.array([share - part["ci_low"], part["ci_high"] - share])
+    ax.errorbar(share, y, xerr=xerr, fmt="none", ecolor="black", capsize=3)
+    ax.axvline(50, color="black", linestyle=":", linewidth=1)
+    for yi, (k, n) in enumerate(zip(part["count"], part["n"], strict=True)):
+        ax.text(101, yi, f"{k}/{n}", va="center", ha="left", fontsize=8, clip_on=False)
+    ax.set_yticks(y, pairs)
+    ax.invert_yaxis()
+    ax.legend(frameon=False, loc="upper left", bbox_to_anchor=(1.06, 1.0))
+    ax.set_xlim(0, 100)
+    ax.set_xlabel(f"participants choosing {condition} (%)")
+    ax.set_title(f"Preference for the {condition} clip (Wilson 95 % CI)")
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax

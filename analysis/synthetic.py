@@ -1,0 +1,237 @@
+"""Simulate a study's tidy answers from its definition (for tests, benchmarks, power checks)."""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from analysis.definition import (
+    blocks_of_kind,
+    choice_labels,
+    factor_levels,
+    pairwise_spec,
+    questions,
+)
+from analysis.io import ANSWER_COLUMNS, PAIRWISE_COLUMNS, PLAYBACK_COLUMNS
+from analysis.roles import resolve_roles
+
+START = np.datetime64("2026-03-02T09:00:00", "ms")
+
+
+def identification_design(definition: dict[str, Any]) -> pd.DataFrame:
+    """List the trials of the first forced-choice block as a full factorial.
+
+    Parameters
+    ----------
+    definition : dict
+
+    Returns
+    -------
+    DataFrame
+        One row per trial: ``trial`` and one column per factor, in declared order.
+    """
+    block = blocks_of_kind(definition, "forced_choice")[0]
+    levels = factor_levels(definition)
+    factors = list(block["trials"].get("factorial") or levels)
+    template = str(block["trials"].get("id", "-".join(f"{{{f}}}" for f in factors)))
+    rows = [
+        dict(zip(factors, combo, strict=True))
+        for combo in itertools.product(*(levels[f] for f in factors))
+    ]
+    design = pd.DataFrame(rows)
+    design.insert(0, "trial", [template.format(**row) for row in rows])
+    return design
+
+
+def response_probabilities(
+    labels: list[str],
+    audio: str,
+    visual: str,
+    *,
+    face_weight: float = 2.2,
+    voice_weight: float = 1.4,
+) -> np.ndarray:
+    """Return a plausible response distribution for one stimulus (a logit in both channels).
+
+    Parameters
+    ----------
+    labels : list of str
+    audio, visual : str
+        The stimulus's levels.
+    face_weight, voice_weight : float
+        Log-odds added to the label matching the face and the voice.
+
+    Returns
+    -------
+    ndarray of shape (len(labels),)
+    """
+    logits = np.array(
+        [face_weight * (lab == visual) + voice_weight * (lab == audio) for lab in labels]
+    )
+    return np.exp(logits) / np.exp(logits).sum()
+
+
+def simulate_study(
+    definition: dict[str, Any],
+    *,
+    n_participants: int,
+    rng: np.random.Generator,
+    responses: np.ndarray | None = None,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Simulate every participant answering every block of the definition.
+
+    Parameters
+    ----------
+    definition : dict
+        The experiment definition (forced-choice, pairwise and questionnaire blocks).
+    n_participants : int
+    rng : numpy.random.Generator
+    responses : ndarray of str, shape (n_participants, n_trials), optional
+        Forced-choice responses per participant and design trial (in the order of
+        :func:`identification_design`); drawn from :func:`response_probabilities` when
+        not given.
+
+    Returns
+    -------
+    answers : DataFrame
+        In the export's column order.
+    participants : DataFrame
+    """
+    roles = resolve_roles(definition)
+    design = identification_design(definition)
+    labels = choice_labels(definition)
+    ids = np.array([f"p{i + 1:0{len(str(n_participants))}d}" for i in range(n_participants)])
+    n_trials = len(design)
+    if responses is None:
+        probs = np.stack(
+            [
+                response_probabilities(labels, a, v)
+                for a, v in zip(design[roles.audio], design[roles.visual], strict=True)
+            ]
+        )
+        cumulative = probs.cumsum(axis=1)
+        draws = rng.random((n_participants, n_trials, 1))
+        codes = np.minimum((draws > cumulative[None]).sum(axis=2), len(labels) - 1)
+        responses = np.asarray(labels)[codes]
+    order = np.argsort(rng.random((n_participants, n_trials)), axis=1)
+    position = np.argsort(order, axis=1)
+    fc_block = blocks_of_kind(definition, "forced_choice")[0]
+    frame = {
+        "participant": np.repeat(ids, n_trials),
+        "block": fc_block["id"],
+        "kind": "forced_choice",
+        "trial": np.tile(design["trial"].to_numpy(), n_participants),
+        "position": position.ravel(),
+        "response": np.asarray(responses).ravel(),
+    }
+    for factor in design.columns[1:]:
+        frame[factor] = np.tile(design[factor].to_numpy(), n_participants)
+    parts = [pd.DataFrame(frame)]
+    spec = pairwise_spec(definition)
+    if spec is not None:
+        parts.append(_simulate_pairwise(definition, spec, ids, rng))
+    asked = questions(definition)
+    if asked:
+        parts.append(_simulate_questions(asked, ids, rng))
+    answers = pd.concat(parts, ignore_index=True)
+    _add_timing(answers, rng, n_trials)
+    answers.insert(0, "experiment", str(definition.get("slug", "study")))
+    columns = [*ANSWER_COLUMNS, *factor_levels(definition), *PLAYBACK_COLUMNS, *PAIRWISE_COLUMNS]
+    answers = answers.reindex(columns=columns).fillna("")
+    return answers, _participants(ids, rng)
+
+
+def _simulate_pairwise(
+    definition: dict[str, Any], spec, ids: np.ndarray, rng: np.random.Generator
+) -> pd.DataFrame:
+    block = blocks_of_kind(definition, "pairwise")[0]
+    rows = []
+    for pair in block["pairs"]:
+        stimuli = [s["id"] for s in pair["stimuli"]]
+        pick = rng.integers(0, len(stimuli), size=len(ids))
+        first = rng.integers(0, len(stimuli), size=len(ids))
+        chosen = np.asarray(stimuli)[pick]
+        frame = pd.DataFrame(
+            {
+                "participant": ids,
+                "block": spec.block,
+                "kind": "pairwise",
+                "trial": pair["id"],
+                "response": chosen,
+                "pair": pair["id"],
+                "first": np.asarray(stimuli)[first],
+                "chosen": chosen,
+                "chosen_condition": [spec.pairs[str(pair["id"])][c] for c in chosen],
+            }
+        )
+        for factor, level in (pair.get("levels") or {}).items():
+            frame[factor] = level
+        rows.append(frame)
+    out = pd.concat(rows, ignore_index=True)
+    out["position"] = out.groupby("participant").cumcount()
+    return out
+
+
+def _simulate_questions(asked, ids: np.ndarray, rng: np.random.Generator) -> pd.DataFrame:
+    rows = []
+    for q in asked:
+        if q.type == "yes_no":
+            values = np.where(rng.random(len(ids)) < 0.7, "yes", "no")
+        else:
+            values = np.where(rng.random(len(ids)) < 0.3, "Bra test, tack.", "")
+        rows.append(
+            pd.DataFrame(
+                {
+                    "participant": ids,
+                    "block": "exit",
+                    "kind": "question",
+                    "trial": q.id,
+                    "response": values,
+                }
+            )
+        )
+    out = pd.concat(rows, ignore_index=True)
+    out["position"] = out.groupby("participant").cumcount()
+    return out
+
+
+def _add_timing(answers: pd.DataFrame, rng: np.random.Generator, n_trials: int) -> None:
+    n = len(answers)
+    rt = rng.gamma(4.0, 350.0, size=n).round().astype(int)
+    slot = answers["position"].to_numpy().astype(np.int64) + np.where(
+        answers["kind"] == "forced_choice", 0, n_trials
+    )
+    person = pd.factorize(answers["participant"])[0].astype(np.int64)
+    presented = START + (person * 3_600_000 + slot * 18_000).astype("timedelta64[ms]")
+    answered = presented + (8000 + rt).astype("timedelta64[ms]")
+    answers["rt_ms"] = rt
+    answers["replays"] = (rng.random(n) < 0.1).astype(int)
+    answers["presented_at"] = np.datetime_as_string(presented, unit="ms", timezone="UTC")
+    answers["answered_at"] = np.datetime_as_string(answered, unit="ms", timezone="UTC")
+    judged = answers["kind"] != "question"
+    answers["onset_lag_ms"] = np.where(judged, rng.integers(20, 180, size=n).astype(str), "")
+    answers["played_to_end"] = np.where(judged, "true", "")
+    answers["stalls"] = np.where(judged, "0", "")
+    answers["autoplay_blocked"] = np.where(judged, "false", "")
+    answers["excluded"] = ""
+
+
+def _participants(ids: np.ndarray, rng: np.random.Generator) -> pd.DataFrame:
+    n = len(ids)
+    start = START + (np.arange(n) * 3_600_000).astype("timedelta64[ms]")
+    minutes = rng.normal(19.0, 2.5, size=n).clip(11, 40)
+    end = start + (minutes * 60_000).astype("timedelta64[ms]")
+    return pd.DataFrame(
+        {
+            "participant": ids,
+            "age": rng.integers(25, 31, size=n),
+            "gender": np.where(np.arange(n) % 2 == 0, "female", "male"),
+            "native_language": "Swedish",
+            "started_at": np.datetime_as_string(start, unit="ms", timezone="UTC"),
+            "completed_at": np.datetime_as_string(end, unit="ms", timezone="UTC"),
+            "status": "completed",
+        }
+    )
