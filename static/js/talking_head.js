@@ -1,0 +1,472 @@
+// A 2D SVG talking head driven by MPEG-4 FAP tracks ("avlab-fap-track" JSON).
+//
+//   import { createTalkingHead, fetchTrack } from "/static/js/talking_head.js";
+//   const head = createTalkingHead(document.querySelector("#face"));
+//   head.load(await fetchTrack("clip.track.json"));
+//   const stop = head.follow(audioElement);   // draws every animation frame at currentTime
+//
+// Geometry: a frontal face in a 400 x 480 viewBox. FAP values are FAP units, so each feature
+// point moves by value x FAPU / 1024, with the FAPU measured on this face's neutral geometry
+// (synthesis-notes C7, check S4). MPEG-4 "left" is the face's own left, the viewer's right.
+//
+// The upper gums are drawn but always clipped at the gum line ("gum guard"): the paper's
+// participants disliked a smiling tutor who showed his gums, so no track can expose them.
+
+const SVG_NS = "http://www.w3.org/2000/svg";
+
+// Neutral geometry (viewBox units) and the FAPU it defines.
+const MOUTH = { x: 200, y: 318, halfWidth: 44 };
+const NOSE_TIP = { x: 200, y: 272 };
+const EYE = { l: { x: 246, y: 205 }, r: { x: 154, y: 205 }, halfWidth: 23, span: 22 };
+export const FAPU = {
+  MNS: (MOUTH.y - NOSE_TIP.y) / 1024, // mouth-nose separation
+  MW: (2 * MOUTH.halfWidth) / 1024, // mouth width
+  ENS: (NOSE_TIP.y - EYE.l.y) / 1024, // eye-nose separation
+  ES: (EYE.l.x - EYE.r.x) / 1024, // eye separation
+  IRISD: EYE.span / 1024, // eyelid span of the open eye
+};
+
+const GUM_LINE = MOUTH.y - 10; // top edge of the upper teeth
+const UPPER_TEETH_EDGE = MOUTH.y + 3; // hidden by the lower lip when the mouth is closed
+
+const COLOURS = {
+  background: "#e6edf2",
+  skin: "#efc6a2",
+  skinShade: "#d9a883",
+  hair: "#4a3426",
+  lip: "#b75e5c",
+  upperLip: "#a9524f",
+  cavity: "#3a1117",
+  gum: "#e98b9c",
+  teeth: "#f5f2ea",
+  tongue: "#cc5a6e",
+  tongueTip: "#d46879",
+  brow: "#4a3426",
+  iris: "#5b7a8c",
+  eyeWhite: "#fbfaf6",
+  line: "#6b4532",
+  shirt: "#3f5f7a",
+};
+
+export const FAP_NAMES = [
+  "open_jaw", "lower_t_midlip", "raise_b_midlip", "stretch_l_cornerlip", "stretch_r_cornerlip",
+  "raise_l_cornerlip", "raise_r_cornerlip", "push_b_lip", "push_t_lip", "raise_tongue_tip",
+  "lift_l_cheek", "lift_r_cheek", "raise_l_i_eyebrow", "raise_r_i_eyebrow", "raise_l_o_eyebrow",
+  "raise_r_o_eyebrow", "squeeze_l_eyebrow", "squeeze_r_eyebrow", "close_t_l_eyelid",
+  "close_t_r_eyelid", "close_b_l_eyelid", "close_b_r_eyelid", "raise_nose",
+];
+
+let instanceCount = 0;
+
+function el(tag, attrs = {}, parent = null) {
+  const node = document.createElementNS(SVG_NS, tag);
+  for (const [key, value] of Object.entries(attrs)) node.setAttribute(key, value);
+  if (parent) parent.appendChild(node);
+  return node;
+}
+
+const clamp = (v, lo, hi) => Math.min(hi, Math.max(lo, v));
+const f1 = (v) => v.toFixed(2);
+const pt = (p) => `${f1(p.x)} ${f1(p.y)}`;
+
+/** Fetch and check an avlab-fap-track JSON document. */
+export async function fetchTrack(url) {
+  const response = await fetch(url);
+  if (!response.ok) throw new Error(`track ${url}: HTTP ${response.status}`);
+  return checkTrack(await response.json());
+}
+
+/** Return the track if it is a usable avlab-fap-track document, else throw. */
+export function checkTrack(track) {
+  if (!track || track.format !== "avlab-fap-track") throw new Error("not an avlab-fap-track");
+  if (!(track.fps > 0) || !Array.isArray(track.names) || !Array.isArray(track.frames)) {
+    throw new Error("avlab-fap-track needs fps > 0, names and frames");
+  }
+  return track;
+}
+
+/** Interpolate a track's FAP values at `seconds` (clamped to its first and last frame). */
+export function fapsAt(track, seconds) {
+  const faps = Object.fromEntries(FAP_NAMES.map((name) => [name, 0]));
+  const n = track.frames.length;
+  if (n === 0) return faps;
+  const position = clamp(seconds * track.fps, 0, n - 1);
+  const i = Math.floor(position);
+  const j = Math.min(i + 1, n - 1);
+  const w = position - i;
+  track.names.forEach((name, k) => {
+    faps[name] = track.frames[i][k] * (1 - w) + track.frames[j][k] * w;
+  });
+  return faps;
+}
+
+// Cubic from a to b whose midpoint sits at height yMid; `handle` is the horizontal reach of
+// the control points (small = round, vertical at the corners; large = lens-shaped).
+function lipCurve(a, b, yMid, handle) {
+  const c = ((yMid - (a.y + b.y) / 8) * 4) / 3;
+  const dir = Math.sign(b.x - a.x);
+  return `C ${f1(a.x + dir * handle)} ${f1(c)} ${f1(b.x - dir * handle)} ${f1(c)} ${pt(b)}`;
+}
+
+function mouthGeometry(f) {
+  const jaw = Math.max(f.open_jaw, -40) * FAPU.MNS;
+  let upper = MOUTH.y + f.lower_t_midlip * FAPU.MNS;
+  let lower = MOUTH.y + jaw - f.raise_b_midlip * FAPU.MNS;
+  if (lower < upper) {
+    // Lips pressed together (bilabial closure): they meet half way.
+    const mid = (upper + lower) / 2;
+    upper = mid;
+    lower = mid;
+  }
+  const push = Math.max(0, (f.push_t_lip + f.push_b_lip) / 2) * FAPU.MNS;
+  const rounding = clamp(push / 14, 0, 1);
+  const left = {
+    x: MOUTH.x + MOUTH.halfWidth + f.stretch_l_cornerlip * FAPU.MW - 0.5 * push,
+    y: MOUTH.y + 0.45 * jaw - f.raise_l_cornerlip * FAPU.MNS,
+  };
+  const right = {
+    x: MOUTH.x - MOUTH.halfWidth - f.stretch_r_cornerlip * FAPU.MW + 0.5 * push,
+    y: MOUTH.y + 0.45 * jaw - f.raise_r_cornerlip * FAPU.MNS,
+  };
+  const halfWidth = Math.max(8, (left.x - right.x) / 2);
+  // Protruded lips bunch: the opening narrows more than the lips' outline (a rounder hole).
+  const bunch = Math.min(0.6 * push, halfWidth - 6);
+  const innerLeft = { x: left.x - bunch, y: left.y };
+  const innerRight = { x: right.x + bunch, y: right.y };
+  return { jaw, upper, lower, left, right, innerLeft, innerRight, halfWidth, rounding, push };
+}
+
+function eyeGeometry(f, side) {
+  const centre = EYE[side];
+  const cheek = Math.max(0, f[`lift_${side}_cheek`]) * FAPU.ENS;
+  let upper = centre.y - EYE.span / 2 + f[`close_t_${side}_eyelid`] * FAPU.IRISD;
+  let lower = centre.y + EYE.span / 2 - f[`close_b_${side}_eyelid`] * FAPU.IRISD - 0.3 * cheek;
+  upper = Math.max(upper, centre.y - EYE.span);
+  if (upper > lower) {
+    const mid = (upper + lower) / 2;
+    upper = mid;
+    lower = mid;
+  }
+  return { centre, upper, lower };
+}
+
+/**
+ * Create a talking head inside `container` (an element); returns the head object.
+ * options: { gumGuard = true, background = true, ariaLabel }.
+ */
+export function createTalkingHead(container, options = {}) {
+  const gumGuard = options.gumGuard !== false;
+  const id = `avlab-head-${++instanceCount}`;
+  const svg = el("svg", {
+    viewBox: "0 0 400 480",
+    width: "100%",
+    height: "100%",
+    role: "img",
+    "aria-label": options.ariaLabel || "talking head",
+    "data-avlab-head": id,
+  });
+  const defs = el("defs", {}, svg);
+  const mouthClip = el("clipPath", { id: `${id}-mouth` }, defs);
+  const mouthClipPath = el("path", {}, mouthClip);
+  const gumClip = el("clipPath", { id: `${id}-gums` }, defs);
+  el("rect", { x: 0, y: GUM_LINE, width: 400, height: 480 }, gumClip);
+  const eyeClips = {};
+  for (const side of ["l", "r"]) {
+    const clip = el("clipPath", { id: `${id}-eye-${side}` }, defs);
+    eyeClips[side] = el("path", {}, clip);
+  }
+
+  if (options.background !== false) {
+    el("rect", { x: 0, y: 0, width: 400, height: 480, fill: COLOURS.background }, svg);
+  }
+  // Shoulders, neck, ears, head.
+  el("path", { d: "M 40 480 C 60 420 130 405 200 405 C 270 405 340 420 360 480 Z",
+    fill: COLOURS.shirt }, svg);
+  el("path", { d: "M 158 330 L 158 420 Q 200 440 242 420 L 242 330 Z",
+    fill: COLOURS.skinShade }, svg);
+  for (const x of [66, 334]) {
+    el("ellipse", { cx: x, cy: 232, rx: 16, ry: 30, fill: COLOURS.skinShade }, svg);
+  }
+  const headShape = el("path", { fill: COLOURS.skin }, svg);
+  el("path", {
+    d: "M 70 222 C 58 120 110 58 200 56 C 290 58 342 120 330 222 C 322 170 300 128 262 120 " +
+      "C 230 112 170 112 138 120 C 100 128 78 170 70 222 Z",
+    fill: COLOURS.hair,
+  }, svg);
+
+  // Cheeks (Duchenne lift) and nasolabial folds.
+  const cheeks = {};
+  const folds = {};
+  for (const side of ["l", "r"]) {
+    cheeks[side] = el("ellipse", { rx: 24, ry: 14, fill: "#e7a88f", opacity: 0 }, svg);
+    folds[side] = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 2.4,
+      "stroke-linecap": "round" }, svg);
+  }
+
+  // Eyes: white and iris inside the lid aperture; lash line on the upper lid; crease above.
+  const eyes = {};
+  for (const side of ["l", "r"]) {
+    const c = EYE[side];
+    const group = el("g", {}, svg);
+    const white = el("path", { fill: COLOURS.eyeWhite }, group);
+    const inner = el("g", { "clip-path": `url(#${id}-eye-${side})` }, group);
+    el("circle", { cx: c.x, cy: c.y, r: 10.5, fill: COLOURS.iris }, inner);
+    el("circle", { cx: c.x, cy: c.y, r: 4.5, fill: "#1b1b1b" }, inner);
+    el("circle", { cx: c.x + 3, cy: c.y - 3, r: 1.8, fill: "#ffffff" }, inner);
+    const lash = el("path", { fill: "none", stroke: "#3a2a20", "stroke-width": 2.6,
+      "stroke-linecap": "round" }, group);
+    const lowerLine = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 1.4 },
+      group);
+    const crease = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 1.6,
+      "stroke-linecap": "round" }, group);
+    eyes[side] = { white, lash, lowerLine, crease };
+  }
+
+  // Brows and the frown lines between them.
+  const brows = {};
+  for (const side of ["l", "r"]) {
+    brows[side] = el("path", { fill: "none", stroke: COLOURS.brow, "stroke-width": 7,
+      "stroke-linecap": "round", "stroke-linejoin": "round" }, svg);
+  }
+  const frownLines = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 1.8,
+    "stroke-linecap": "round", opacity: 0 }, svg);
+
+  // Nose: bridge shadow, wings, nostrils and the wrinkles of raise_nose.
+  el("path", { d: "M 190 215 C 188 240 184 255 182 266", fill: "none",
+    stroke: COLOURS.skinShade, "stroke-width": 2, "stroke-linecap": "round" }, svg);
+  const noseWings = el("path", { fill: "none", stroke: COLOURS.line, "stroke-width": 2.2,
+    "stroke-linecap": "round" }, svg);
+  const nostrils = el("path", { fill: "#8a5a45" }, svg);
+  const noseWrinkles = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 1.6,
+    opacity: 0 }, svg);
+
+  // Mouth: lips, then the cavity with tongue, teeth and (guarded) gums clipped to the opening.
+  const lips = el("path", { fill: COLOURS.lip }, svg);
+  const upperLipShade = el("path", { fill: COLOURS.upperLip }, svg);
+  const cavity = el("g", { "clip-path": `url(#${id}-mouth)` }, svg);
+  const cavityInner = el("g", gumGuard ? { "clip-path": `url(#${id}-gums)` } : {}, cavity);
+  const cavityFill = el("rect", { x: 120, y: 240, width: 160, height: 160,
+    fill: COLOURS.cavity }, cavityInner);
+  const tongue = el("ellipse", { cx: 200, rx: 32, ry: 9, fill: COLOURS.tongue }, cavityInner);
+  const lowerTeeth = el("g", {}, cavityInner);
+  for (let k = 0; k < 6; k++) {
+    el("rect", { x: 176 + k * 8, y: 0, width: 7.4, height: 16, rx: 2,
+      fill: COLOURS.teeth }, lowerTeeth);
+  }
+  // The tip rests behind the lower teeth and shows when raised towards the alveolar ridge.
+  const tongueTip = el("ellipse", { cx: 200, rx: 13, ry: 7, fill: COLOURS.tongueTip },
+    cavityInner);
+  el("rect", { x: 150, y: GUM_LINE - 14, width: 100, height: 15, fill: COLOURS.gum,
+    "data-part": "gums" }, cavityInner);
+  const upperTeethWidths = [7, 8, 9, 11, 11, 9, 8, 7];
+  let x = 200 - upperTeethWidths.reduce((a, b) => a + b, 0) / 2;
+  for (const w of upperTeethWidths) {
+    el("rect", { x: x + 0.3, y: GUM_LINE - 2, width: w - 0.6, height: UPPER_TEETH_EDGE - GUM_LINE + 2,
+      rx: 2, fill: COLOURS.teeth }, cavityInner);
+    x += w;
+  }
+  const cavityOutline = el("path", { fill: "none", stroke: "#7a2f33", "stroke-width": 1.2 }, svg);
+  const chinCrease = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 2,
+    "stroke-linecap": "round" }, svg);
+
+  container.appendChild(svg);
+
+  let track = null;
+  let lastTime = null;
+  let lastGeometry = null;
+
+  function drawFaps(input) {
+    const f = Object.fromEntries(FAP_NAMES.map((name) => [name, Number(input[name]) || 0]));
+    const m = mouthGeometry(f);
+
+    // Head outline: the jaw (chin) follows open_jaw; the temples stay.
+    const chinY = 404 + m.jaw;
+    headShape.setAttribute("d",
+      `M 70 222 C 58 120 110 58 200 56 C 290 58 342 120 330 222 ` +
+      `C 330 ${f1(300 + 0.4 * m.jaw)} 290 ${f1(chinY - 6)} 200 ${f1(chinY)} ` +
+      `C 110 ${f1(chinY - 6)} 70 ${f1(300 + 0.4 * m.jaw)} 70 222 Z`);
+    chinCrease.setAttribute("d",
+      `M 186 ${f1(m.lower + 30 + 0.2 * m.jaw)} Q 200 ${f1(m.lower + 34 + 0.2 * m.jaw)} ` +
+      `214 ${f1(m.lower + 30 + 0.2 * m.jaw)}`);
+
+    // Lips: the inner contour passes through the mid-lip points; the outer one adds the lips'
+    // thickness, which protrusion increases and stretching thins.
+    const handle = m.halfWidth * (0.55 - 0.47 * m.rounding);
+    const stretch = clamp((m.halfWidth - MOUTH.halfWidth) / MOUTH.halfWidth, -0.5, 0.5);
+    const thickUpper = 10.5 * (1 + 0.35 * m.rounding - 0.4 * Math.max(0, stretch));
+    const thickLower = 12.5 * (1 + 0.3 * m.rounding - 0.4 * Math.max(0, stretch));
+    const outerL = { x: m.left.x + 3, y: m.left.y };
+    const outerR = { x: m.right.x - 3, y: m.right.y };
+    const top = m.upper - thickUpper;
+    const bottom = m.lower + thickLower;
+    const bow = `M ${pt(outerR)} ` +
+      `C ${f1(outerR.x + 0.35 * m.halfWidth)} ${f1(top + 4)} ${f1(MOUTH.x - 18)} ${f1(top - 1)} ` +
+      `${f1(MOUTH.x - 8)} ${f1(top - 1)} Q ${f1(MOUTH.x)} ${f1(top)} ${f1(MOUTH.x)} ${f1(top + 2.5)} ` +
+      `Q ${f1(MOUTH.x)} ${f1(top)} ${f1(MOUTH.x + 8)} ${f1(top - 1)} ` +
+      `C ${f1(MOUTH.x + 18)} ${f1(top - 1)} ${f1(outerL.x - 0.35 * m.halfWidth)} ${f1(top + 4)} ` +
+      `${pt(outerL)}`;
+    const outerLower = lipCurve(outerL, outerR, bottom, m.halfWidth * (0.6 - 0.4 * m.rounding));
+    lips.setAttribute("d", `${bow} ${outerLower} Z`);
+    const innerHandle = handle * (m.innerLeft.x - m.innerRight.x) / (2 * m.halfWidth);
+    const innerUpper = lipCurve(m.innerRight, m.innerLeft, m.upper, innerHandle);
+    const innerUpperBack = lipCurve(m.innerLeft, m.innerRight, m.upper, innerHandle);
+    upperLipShade.setAttribute("d",
+      `${bow} L ${pt(m.innerLeft)} ${innerUpperBack} L ${pt(outerR)} Z`);
+    const innerLower = lipCurve(m.innerLeft, m.innerRight, m.lower, innerHandle);
+    const inner = `M ${pt(m.innerRight)} ${innerUpper} ${innerLower} Z`;
+    mouthClipPath.setAttribute("d", inner);
+    cavityOutline.setAttribute("d", inner);
+    cavityOutline.setAttribute("opacity", m.lower - m.upper > 0.3 ? 1 : 0.6);
+
+    // The tongue and lower teeth ride on the jaw, just behind the lower lip's edge.
+    tongue.setAttribute("cy", f1(MOUTH.y + m.jaw + 8));
+    const tipY = clamp(MOUTH.y + m.jaw + 9 - f.raise_tongue_tip * FAPU.MNS, MOUTH.y - 6,
+      MOUTH.y + m.jaw + 9);
+    tongueTip.setAttribute("cy", f1(tipY));
+    lowerTeeth.setAttribute("transform", `translate(0 ${f1(MOUTH.y + 2 + m.jaw)})`);
+    cavityFill.setAttribute("y", 240);
+
+    // Cheeks and folds: the smile lifts the cheek apples and deepens the folds.
+    for (const side of ["l", "r"]) {
+      const sign = side === "l" ? 1 : -1;
+      const lift = f[`lift_${side}_cheek`] * FAPU.ENS;
+      const smile = clamp(f[`raise_${side}_cornerlip`] / 250, -1, 1);
+      cheeks[side].setAttribute("cx", EYE[side].x + sign * 6);
+      cheeks[side].setAttribute("cy", f1(EYE[side].y + 52 - lift));
+      cheeks[side].setAttribute("opacity", f1(clamp(0.15 + lift / 30, 0, 0.55)));
+      const corner = side === "l" ? m.left : m.right;
+      folds[side].setAttribute("d",
+        `M ${f1(200 + sign * 20)} ${f1(262 - 0.4 * lift)} ` +
+        `Q ${f1(200 + sign * (m.halfWidth + 20))} ${f1(290 - 0.3 * lift)} ` +
+        `${f1(corner.x + sign * 9)} ${f1(corner.y + 6)}`);
+      folds[side].setAttribute("opacity", f1(clamp(0.25 + 0.6 * Math.max(0, smile), 0, 0.9)));
+    }
+
+    // Eyes and brows.
+    for (const side of ["l", "r"]) {
+      const sign = side === "l" ? 1 : -1;
+      const e = eyeGeometry(f, side);
+      const c = e.centre;
+      const outer = { x: c.x + sign * EYE.halfWidth, y: c.y + 1 };
+      const innerCorner = { x: c.x - sign * EYE.halfWidth, y: c.y + 1 };
+      const upperCtl = 2 * e.upper - c.y - 1;
+      const lowerCtl = 2 * e.lower - c.y - 1;
+      const aperture = `M ${pt(innerCorner)} Q ${f1(c.x)} ${f1(upperCtl)} ${pt(outer)} ` +
+        `Q ${f1(c.x)} ${f1(lowerCtl)} ${pt(innerCorner)} Z`;
+      eyes[side].white.setAttribute("d", aperture);
+      eyeClips[side].setAttribute("d", aperture);
+      eyes[side].lash.setAttribute("d",
+        `M ${f1(innerCorner.x - sign * 1)} ${f1(innerCorner.y)} Q ${f1(c.x)} ${f1(upperCtl)} ` +
+        `${f1(outer.x + sign * 2)} ${f1(outer.y - 1)}`);
+      eyes[side].lowerLine.setAttribute("d",
+        `M ${pt(innerCorner)} Q ${f1(c.x)} ${f1(lowerCtl + 1)} ${pt(outer)}`);
+      const creaseY = Math.min(e.upper, c.y - EYE.span / 2) - 7;
+      eyes[side].crease.setAttribute("d",
+        `M ${f1(innerCorner.x + sign * 4)} ${f1(c.y - 6)} Q ${f1(c.x)} ${f1(2 * creaseY - c.y + 6)} ` +
+        `${f1(outer.x - sign * 2)} ${f1(c.y - 5)}`);
+
+      const squeeze = f[`squeeze_${side}_eyebrow`] * FAPU.ES;
+      const innerBrow = {
+        x: c.x - sign * 20 - sign * squeeze,
+        y: c.y - 31 - f[`raise_${side}_i_eyebrow`] * FAPU.ENS,
+      };
+      const outerBrow = {
+        x: c.x + sign * 27,
+        y: c.y - 29 - f[`raise_${side}_o_eyebrow`] * FAPU.ENS,
+      };
+      // The arch sits above the line joining the ends, so a raised inner end slants the brow.
+      const archY = (innerBrow.y + outerBrow.y) / 2 - 6;
+      brows[side].setAttribute("d",
+        `M ${pt(innerBrow)} Q ${f1(c.x + sign * 4)} ${f1(2 * archY - (innerBrow.y + outerBrow.y) / 2)} ` +
+        `${pt(outerBrow)}`);
+    }
+    const squeeze = Math.max(0, (f.squeeze_l_eyebrow + f.squeeze_r_eyebrow) / 2);
+    frownLines.setAttribute("d", "M 193 168 L 195 186 M 207 168 L 205 186");
+    frownLines.setAttribute("opacity", f1(clamp(squeeze / 120, 0, 0.9)));
+
+    const noseLift = f.raise_nose * FAPU.ENS;
+    const wingY = NOSE_TIP.y - 4 - noseLift;
+    noseWings.setAttribute("d",
+      `M 184 ${f1(wingY - 8)} Q 176 ${f1(wingY + 2)} 186 ${f1(wingY + 5)} Q 193 ${f1(wingY + 9)} ` +
+      `200 ${f1(wingY + 6)} Q 207 ${f1(wingY + 9)} 214 ${f1(wingY + 5)} ` +
+      `Q 224 ${f1(wingY + 2)} 216 ${f1(wingY - 8)}`);
+    nostrils.setAttribute("d",
+      `M 190 ${f1(wingY + 4)} a 4 2.2 0 1 0 0.1 0 Z M 210 ${f1(wingY + 4)} a 4 2.2 0 1 0 0.1 0 Z`);
+    noseWrinkles.setAttribute("d", "M 188 232 q 12 -4 24 0 M 189 240 q 11 -4 22 0");
+    noseWrinkles.setAttribute("opacity", f1(clamp(f.raise_nose / 150, 0, 0.9)));
+
+    lastGeometry = {
+      mouthOpening: Math.max(0, m.lower - Math.max(m.upper, gumGuard ? GUM_LINE : -Infinity)),
+      mouthWidth: m.left.x - m.right.x,
+      upperLip: m.upper,
+      lowerLip: m.lower,
+      jaw: m.jaw,
+      gumLine: GUM_LINE,
+      eyeOpening: { l: eyeGeometry(f, "l"), r: eyeGeometry(f, "r") },
+    };
+    lastGeometry.eyeOpening = {
+      l: lastGeometry.eyeOpening.l.lower - lastGeometry.eyeOpening.l.upper,
+      r: lastGeometry.eyeOpening.r.lower - lastGeometry.eyeOpening.r.upper,
+    };
+    return lastGeometry;
+  }
+
+  const head = {
+    /** The SVG element the head draws into. */
+    svg,
+    /** Use `trackData` (a parsed avlab-fap-track object) and draw its first frame. */
+    load(trackData) {
+      track = checkTrack(trackData);
+      head.drawAt(0);
+      return head;
+    },
+    /** Draw the frame at `seconds` of the loaded track (interpolated); returns the geometry. */
+    drawAt(seconds) {
+      lastTime = seconds;
+      return drawFaps(track ? fapsAt(track, seconds) : {});
+    },
+    /** Draw an explicit pose: an object of FAP values (missing names are 0). */
+    drawFaps(faps) {
+      lastTime = null;
+      return drawFaps(faps);
+    },
+    /** Draw every animation frame at `media.currentTime`; returns a function that stops. */
+    follow(media) {
+      let running = true;
+      let handle = 0;
+      const tick = () => {
+        if (!running) return;
+        head.drawAt(media.currentTime);
+        handle = requestAnimationFrame(tick);
+      };
+      // Seeks while paused land between animation frames: draw them at once.
+      const onSeek = () => head.drawAt(media.currentTime);
+      media.addEventListener("seeked", onSeek);
+      tick();
+      return () => {
+        running = false;
+        cancelAnimationFrame(handle);
+        media.removeEventListener("seeked", onSeek);
+      };
+    },
+    /** The time of the last frame drawn from the track (null for an explicit pose). */
+    get lastTime() {
+      return lastTime;
+    },
+    /** Geometry of the last drawn frame: mouthOpening, mouthWidth, eyeOpening (viewBox units). */
+    get geometry() {
+      return lastGeometry;
+    },
+    /** The loaded track's duration in seconds (0 without a track). */
+    get duration() {
+      return track ? Math.max(0, track.frames.length - 1) / track.fps : 0;
+    },
+    /** Remove the head from the page. */
+    destroy() {
+      track = null;
+      svg.remove();
+    },
+  };
+  drawFaps({});
+  return head;
+}
