@@ -9,6 +9,7 @@ participant's browser and the exported file.
 
 from __future__ import annotations
 
+import base64
 import json
 import mimetypes
 import subprocess
@@ -142,6 +143,22 @@ def _route_static(route: Any) -> None:
     route.fulfill(status=200, body=file.read_bytes(), content_type=content_type)
 
 
+_RASTERISE_JS = """async ([width, height]) => {
+    const svg = window.avlabHead.svg.cloneNode(true);
+    svg.setAttribute('width', width);
+    svg.setAttribute('height', height);
+    const image = new Image();
+    image.src = 'data:image/svg+xml;charset=utf-8,' +
+        encodeURIComponent(new XMLSerializer().serializeToString(svg));
+    await image.decode();
+    const canvas = document.createElement('canvas');
+    canvas.width = width;
+    canvas.height = height;
+    canvas.getContext('2d').drawImage(image, 0, 0, width, height);
+    return canvas.toDataURL('image/png');
+}"""
+
+
 class HeadPage:
     """The head's preview page open in render mode, drawn and captured on request."""
 
@@ -159,6 +176,16 @@ class HeadPage:
     def draw_faps(self, faps: dict[str, float]) -> dict[str, Any]:
         """Draw an explicit pose of FAP values and return the head's geometry."""
         return self.page.evaluate("(f) => window.avlabHead.drawFaps(f)", faps)
+
+    def frame_png(self, width: int, height: int) -> bytes:
+        """Rasterise the head's SVG afresh into a width x height PNG.
+
+        Screenshots of the live page are not repeatable: Chromium re-rasters only what changed
+        since the last frame, and the edges then depend on the frames before. Drawing the
+        serialised SVG into a new canvas gives the same pixels for the same pose every time.
+        """
+        data_url = self.page.evaluate(_RASTERISE_JS, [width, height])
+        return base64.b64decode(data_url.split(",", 1)[1])
 
     def screenshot(self, path: str | Path | None = None) -> bytes:
         """Capture the viewport (the face alone) as PNG bytes, also written to ``path``."""
@@ -190,12 +217,14 @@ def render_video(
     *,
     fps: float = 30.0,
     scale: float = 1.2,
+    head: HeadPage | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> Path:
     """Render a head track (object or JSON file) to .mp4 (H.264/AAC) or .webm (VP9/Opus).
 
     Frames are drawn at exact times i / fps, so the result is the same on any machine; the
     video lasts as long as the track, and the audio, if given, is cut or padded to match.
+    Pass an open ``head`` (from ``head_page``) to render many clips in one browser.
     """
     out = Path(out)
     codec = _VIDEO_CODECS.get(out.suffix.lower())
@@ -203,22 +232,29 @@ def render_video(
         raise ValueError(f"unsupported video extension {out.suffix!r}: use .mp4 or .webm")
     if not isinstance(track, dict):
         track = json.loads(Path(track).read_text(encoding="utf-8"))
+    if head is None:
+        with head_page() as page:
+            return render_video(
+                track, audio, out, fps=fps, scale=scale, head=page, progress=progress
+            )
+    # Even sizes: H.264 and VP9 subsample the colour planes by two.
+    width, height = (2 * round(side * scale / 2) for side in HEAD_SIZE)
     duration = (len(track["frames"]) - 1) / float(track["fps"])
     n_frames = int(np.floor(duration * fps + 1e-9)) + 1
     frames = bytearray()
-    with head_page(scale=scale) as head:
-        head.load(track)
-        for i in range(n_frames):
-            head.draw_at(i / fps)
-            frames += head.screenshot()
-            if progress:
-                progress(i + 1, n_frames)
+    head.load(track)
+    for i in range(n_frames):
+        head.draw_at(i / fps)
+        frames += head.frame_png(width, height)
+        if progress:
+            progress(i + 1, n_frames)
     video_in = ["-f", "image2pipe", "-framerate", str(fps), "-c:v", "png", "-i", "pipe:0"]
     audio_in = ["-i", str(audio)] if audio else []
-    length = ["-t", f"{n_frames / fps:.6f}"]
     # apad + -t: the audio is padded with silence or cut, so the file ends with the face.
     audio_filter = ["-af", "apad"] if audio else ["-an"]
+    length = ["-t", f"{n_frames / fps:.6f}"]
     _run_ffmpeg(
-        [*video_in, *audio_in, *audio_filter, *codec, *length, "-y", str(out)], stdin=bytes(frames)
+        [*video_in, *audio_in, *audio_filter, *codec, *length, "-y", str(out)],
+        stdin=bytes(frames),
     )
     return out

@@ -1,0 +1,123 @@
+"""The tutor study's clips: ids as the definition names them, files, voices and faces."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ruamel.yaml import YAML
+
+from synthesis.espeak import speak
+from synthesis.render import decode_audio
+from synthesis.tracks import read_track
+from synthesis.tutor import (
+    EMOTIONS,
+    LEARNER_LINES,
+    LEARNER_VARIANT,
+    SITUATIONS,
+    TUTOR_REACTIONS,
+    generate_tutor,
+    tutor_clips,
+)
+from synthesis.visemes import viseme_of
+
+DEFINITION = Path(__file__).resolve().parents[2] / "examples" / "tutor" / "experiment.yaml"
+
+
+def _definition_clip_ids() -> set[str]:
+    """Expand the definition's media section (for_each templates over factor levels)."""
+    definition = YAML(typ="safe").load(DEFINITION.read_text(encoding="utf-8"))
+    levels = {name: factor["levels"] for name, factor in definition["factors"].items()}
+    ids: set[str] = set()
+    for key, entry in definition["media"].items():
+        names = entry.get("for_each") if isinstance(entry, dict) else None
+        if not names:
+            ids.add(key)
+            continue
+        for combination in itertools.product(*(levels[name] for name in names)):
+            ids.add(key.format(**dict(zip(names, combination, strict=True))))
+    return ids
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Path], list]:
+    out = tmp_path_factory.mktemp("tutor")
+    calls: list[tuple[int, int, str]] = []
+    written = generate_tutor(out, progress=lambda *args: calls.append(args))
+    return out, written, calls
+
+
+def test_the_clips_are_exactly_those_the_definition_names() -> None:
+    clips = tutor_clips()
+    assert {clip.clip_id for clip in clips} == _definition_clip_ids()
+    assert len(clips) == 5 + len(SITUATIONS) * len(EMOTIONS) ** 2 == 53
+
+
+def test_generate_tutor_writes_every_clip_and_its_media_section(generated: tuple) -> None:
+    out, written, calls = generated
+    assert all(path.is_file() for path in written)
+    assert [c[0] for c in calls] == list(range(1, 54)) and calls[-1][1] == 53
+    media = YAML(typ="safe").load((out / "tutor_media.yaml").read_text())["media"]
+    assert set(media) == _definition_clip_ids()
+    for clip_id, entry in media.items():
+        assert (out / entry["audio"]).is_file()
+        if clip_id.startswith("learner_"):
+            assert set(entry) == {"audio"}
+        else:
+            assert set(entry) == {"track", "audio"}
+            assert (out / entry["track"]).is_file()
+
+
+def test_each_face_is_made_from_its_own_audio_timing_by_the_visual_emotion(
+    generated: tuple,
+) -> None:
+    out, _, _ = generated
+    for situation, audio in [("correct", "sad"), ("same_mistake", "angry")]:
+        ids = [f"tutor_{situation}_{audio}_{visual}" for visual in EMOTIONS]
+        sounds = {(out / f"{clip_id}.m4a").read_bytes() for clip_id in ids}
+        assert len(sounds) == 1  # one voice, four faces
+        samples = decode_audio(out / f"{ids[0]}.m4a")
+        tracks = [read_track(out / f"{clip_id}.track.json") for clip_id in ids]
+        for visual, track in zip(EMOTIONS, tracks, strict=True):
+            assert track.emotion == visual
+            assert track.duration == pytest.approx(len(samples) / 22050, abs=0.05)
+        # Same timing: every face opens and closes its jaw together ...
+        jaws = np.array([t.track("open_jaw") for t in tracks])
+        assert min(np.corrcoef(jaws)[0, 1:]) > 0.8
+        # ... while the expression differs: the happy face smiles, the sad one does not.
+        corners = {
+            e: t.track("raise_l_cornerlip").mean() for e, t in zip(EMOTIONS, tracks, strict=True)
+        }
+        assert corners["happy"] > corners["neutral"] + 50 > corners["sad"] + 100
+
+
+def test_audio_emotions_differ_in_the_voice(generated: tuple) -> None:
+    out, _, _ = generated
+    lengths = {e: len(decode_audio(out / f"tutor_correct_{e}_neutral.m4a")) for e in EMOTIONS}
+    assert lengths["sad"] > 1.2 * lengths["happy"]
+    assert lengths["sad"] > 1.2 * lengths["angry"]
+
+
+def test_the_learner_mispronounces_linkoping_and_then_repeats_it_three_ways() -> None:
+    def symbols(text: str) -> list[str]:
+        return [p.symbol for p in speak(text, variant=LEARNER_VARIANT).phones]
+
+    word_start = ["l", "I", "N"]
+    for clip_id, expected in [
+        ("learner_sentence", ["k", "Y:"]),  # hard k
+        ("learner_same_mistake", ["k", "Y:"]),
+        ("learner_different_mistake", ["S;", "u:"]),  # tj-sound, wrong vowel
+        ("learner_correct", ["S;", "Y:"]),
+    ]:
+        said = symbols(LEARNER_LINES[clip_id])
+        index = max(i for i in range(len(said) - 2) if said[i : i + 3] == word_start)
+        assert said[index + 3 : index + 5] == expected, clip_id
+    assert all("Linköping" in text for text in TUTOR_REACTIONS.values())
+
+
+def test_every_phone_of_every_line_has_a_viseme() -> None:
+    for text in {clip.text for clip in tutor_clips()}:
+        for phone in speak(text).phones:
+            viseme_of(phone.symbol)  # raises ValueError naming an unknown symbol
