@@ -121,6 +121,8 @@ class RecruitmentLink(db.Model):
     quota: Mapped[int | None]
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
 
+    experiment: Mapped[Experiment] = relationship()
+
 
 class Participant(db.Model):
     """One participant's session: token, pseudonymous id, seed, list, state and demographics.

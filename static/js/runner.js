@@ -1,0 +1,351 @@
+// The participant runner: works from the server's stored plan, presents each unanswered item
+// with the module of its kind, and hands every answer to the outbox (IndexedDB first, then the
+// server, in order, retried until acknowledged).
+
+import { makeTranslator } from "./i18n.js";
+import { MediaCache, newPlaybackLog, playClip } from "./media.js";
+import { Outbox } from "./outbox.js";
+import { h } from "./kinds/common.js";
+import * as forcedChoice from "./kinds/forced_choice.js";
+import * as pairwise from "./kinds/pairwise.js";
+import * as question from "./kinds/question.js";
+
+const KINDS = { forced_choice: forcedChoice, pairwise, question };
+const PRELOAD_AHEAD = 4;
+
+const config = JSON.parse(document.getElementById("avlab-config").textContent);
+const t = makeTranslator(config.strings);
+const stage = document.getElementById("stage");
+const progressLabel = document.getElementById("progress");
+const progressFill = document.getElementById("progress-fill");
+const saveStatus = document.getElementById("save-status");
+
+const video = h("video", { playsinline: true, preload: "auto", id: "player-video" });
+const audio = h("audio", { preload: "auto", id: "player-audio" });
+const cache = new MediaCache();
+const tracks = new Map();
+let doc = null;
+let lastAck = null;
+let currentLog = null;
+
+function api(path, options = {}) {
+  return fetch(`${config.api}${path}`, {
+    ...options,
+    headers: { "X-Avlab-Token": config.token, "Content-Type": "application/json",
+      ...(options.headers || {}) },
+    credentials: "same-origin",
+  });
+}
+
+function setPhase(phase, seq = "") {
+  document.body.dataset.phase = phase;
+  document.body.dataset.seq = String(seq);
+}
+
+function mount(node) {
+  stage.replaceChildren(node);
+}
+
+function showSaveState({ pending, offline, error }) {
+  saveStatus.classList.toggle("offline", offline);
+  saveStatus.classList.toggle("pending", pending > 0);
+  saveStatus.dataset.pending = String(pending);
+  if (error) saveStatus.textContent = t("status.error", { message: error });
+  else if (offline) saveStatus.textContent = t("status.offline");
+  else if (pending > 0) saveStatus.textContent = t("status.pending", { n: pending });
+  else saveStatus.textContent = t("status.saved");
+}
+
+const outbox = new Outbox({
+  name: `avlab-outbox-${config.token}`,
+  send: (body) => api("/answers", { method: "POST", body: JSON.stringify(body) }),
+  onChange: showSaveState,
+  onAck: (entry, body, status) => {
+    if (status < 300) lastAck = body;
+    if (body && body.error === "out_of_order") refreshFromServer();
+  },
+});
+
+async function refreshFromServer() {
+  const response = await api("/session");
+  if (response.ok) doc = await response.json();
+  return doc;
+}
+
+function blockOf(id) {
+  return doc.blocks.find((b) => b.id === id);
+}
+
+function updateProgress(item) {
+  const block = blockOf(item.block);
+  if (item.practice) progressLabel.textContent = t("trial.practice");
+  else if (block && block.kind !== "questionnaire") {
+    progressLabel.textContent = t("trial.progress", { n: item.position + 1, total: block.count });
+  } else progressLabel.textContent = block && block.title ? block.title : "";
+  const done = doc.items.filter((i) => i.answered).length;
+  progressFill.style.width = `${Math.round((100 * done) / doc.items.length)}%`;
+}
+
+function clipsOf(item) {
+  if (item.clips) return item.clips;
+  if (item.sides) return item.sides.flatMap((s) => s.clips);
+  return [];
+}
+
+function preloadFrom(index) {
+  const upcoming = doc.items.slice(index, index + PRELOAD_AHEAD).flatMap(clipsOf);
+  cache.preload(upcoming.map((c) => c.url));
+  for (const clip of upcoming) if (clip.track_url) loadTrack(clip.track_url).catch(() => {});
+}
+
+function loadTrack(url) {
+  if (!tracks.has(url)) {
+    const p = fetch(url).then((r) => { if (!r.ok) throw new Error(`HTTP ${r.status}`); return r.json(); });
+    p.catch(() => tracks.delete(url));
+    tracks.set(url, p);
+  }
+  return tracks.get(url);
+}
+
+// --- the screen and clip playback -----------------------------------------------------------
+
+let screenEl = null;
+let headModule = null;
+let head = null;
+
+function screen() {
+  screenEl = h("div", { class: "screen", id: "screen" });
+  return screenEl;
+}
+
+function waitForGesture(message) {
+  return new Promise((resolve) => {
+    const button = h("button", { class: "primary", type: "button", id: "unblock" }, t("media.continue"));
+    const box = h("div", { class: "overlay", role: "alert" }, h("p", { text: message }), button);
+    button.addEventListener("click", () => { box.remove(); resolve(); }, { once: true });
+    (screenEl || stage).append(box);
+  });
+}
+
+async function headFor(clip) {
+  if (!headModule) headModule = await import("./talking_head.js");
+  const track = await loadTrack(clip.track_url);
+  if (!head) head = headModule.createTalkingHead(h("div", { class: "head" }), {});
+  return { head, track };
+}
+
+async function playSequence(clips, log, opts = {}) {
+  for (const clip of clips) {
+    let el = clip.type === "video" ? video : audio;
+    let follow = null;
+    screenEl.replaceChildren();
+    if (clip.type === "video") screenEl.append(video);
+    else if (clip.type === "head") {
+      const { head: th, track } = await headFor(clip);
+      th.load(track);
+      screenEl.append(th.container || th.element || th.root, audio);
+      follow = (mediaEl) => th.follow(mediaEl);
+      el = audio;
+    } else {
+      screenEl.append(h("div", { class: "listening", "aria-hidden": "true", text: "♪" }), audio);
+    }
+    if (clip.target && opts.onTargetStart) {
+      el.addEventListener("playing", () => opts.onTargetStart(), { once: true });
+    }
+    await playClip(el, clip, {
+      cache, log: clip.target ? log : newPlaybackLog(), head: follow,
+      onBlocked: () => waitForGesture(t("media.autoplay")),
+      onRetry: (attempt, err) => reportEvent("media_retry", { attempt, url: clip.url, message: String(err) }),
+    });
+  }
+}
+
+function stopMedia() {
+  for (const el of [video, audio]) { try { el.pause(); } catch (err) { /* nothing playing */ } }
+}
+
+let currentSeq = null;
+let otherTab = false;
+
+function reportEvent(kind, detail) {
+  api("/events", { method: "POST", body: JSON.stringify({ kind, seq: currentSeq, detail }) })
+    .catch(() => {});
+}
+
+function mediaProblem(err) {
+  reportEvent("media_error", { message: String(err && err.message || err) });
+  const box = h("p", { class: "problem", role: "alert", id: "media-problem", text: t("media.problem") });
+  (screenEl || stage).append(box);
+}
+
+function context(item) {
+  currentSeq = item.seq;
+  return {
+    item, block: blockOf(item.block), t, screen, mount,
+    newLog: () => { currentLog = newPlaybackLog(); return currentLog; },
+    play: playSequence, stopMedia, mediaProblem,
+  };
+}
+
+document.addEventListener("visibilitychange", () => {
+  if (currentLog) currentLog.events.push({ t: performance.now(), type: `tab_${document.visibilityState}` });
+});
+
+// --- flow -----------------------------------------------------------------------------------
+
+function key() {
+  return crypto.randomUUID ? crypto.randomUUID().replace(/-/g, "")
+    : Array.from(crypto.getRandomValues(new Uint8Array(16)), (b) => b.toString(16).padStart(2, "0")).join("");
+}
+
+async function queue(item, body) {
+  // The server refuses a second answer to a trial anyway; this keeps the page honest too.
+  if (otherTab) throw new Error("this session is open in another tab");
+  item.answered = true;
+  await outbox.add({ key: body.idempotency_key, seq: item.seq, body });
+}
+
+function intro(block, { resumed, practiceDone }) {
+  setPhase("intro");
+  return new Promise((resolve) => {
+    const button = h("button", { class: "primary", type: "button", id: "begin" }, t("block.begin"));
+    mount(h("div", { class: "intro" },
+      block.title ? h("h1", { text: block.title }) : null,
+      resumed ? h("p", { class: "muted", text: t("resume.text") }) : null,
+      practiceDone ? h("p", { text: t("trial.practice_done") }) : null,
+      block.instructions ? h("div", { class: "prose", text: block.instructions }) : null,
+      button));
+    button.focus();
+    button.addEventListener("click", () => resolve(), { once: true });
+  });
+}
+
+async function unlockAudio() {
+  // Inside the click: start both reused elements once (muted), and resume an AudioContext, so
+  // that later plays are allowed to make sound (iOS Safari, Chrome's autoplay policy).
+  try {
+    const Ctx = window.AudioContext || window.webkitAudioContext;
+    if (Ctx) { const ac = new Ctx(); await ac.resume(); }
+  } catch (err) { /* no Web Audio: the media elements are what matters */ }
+  const first = doc.items.flatMap(clipsOf)[0];
+  for (const el of [video, audio]) {
+    try {
+      if (first) el.src = first.url;
+      el.muted = true;
+      await el.play();
+      el.pause();
+    } catch (err) { /* blocked or unsupported type: the per-clip fallback handles it */ }
+    el.muted = false;
+  }
+}
+
+function startScreen(resumed) {
+  setPhase("start");
+  return new Promise((resolve) => {
+    const button = h("button", { class: "primary big", type: "button", id: "start" }, t("start.button"));
+    mount(h("div", { class: "intro" },
+      h("h1", { text: t("start.heading") }),
+      resumed ? h("p", { class: "muted", text: t("resume.text") }) : null,
+      h("p", { text: t("start.text") }), button));
+    button.focus();
+    button.addEventListener("click", async () => { button.disabled = true; await unlockAudio(); resolve(); }, { once: true });
+  });
+}
+
+async function finish() {
+  setPhase("finishing");
+  progressFill.style.width = "100%";
+  mount(h("div", { class: "intro", id: "finishing" }, h("p", { text: t("complete.waiting") })));
+  while (outbox.pending > 0) {
+    await outbox.flush();
+    if (outbox.pending > 0) await new Promise((r) => setTimeout(r, 1000));
+  }
+  let completion = lastAck && lastAck.completion;
+  if (!completion) {
+    const fresh = await refreshFromServer();
+    completion = fresh && fresh.completion;
+  }
+  completion = completion || {};
+  setPhase("complete");
+  mount(h("div", { class: "intro", id: "complete" },
+    h("h1", { text: t("complete.heading") }),
+    h("p", { text: completion.message || t("complete.text") }),
+    completion.code ? h("p", {}, `${t("complete.code")} `,
+      h("strong", { class: "code", id: "completion-code", text: completion.code })) : null,
+    completion.redirect_url ? h("p", { class: "muted", text: t("complete.redirect") }) : null));
+  if (completion.redirect_url) setTimeout(() => { window.location.href = completion.redirect_url; }, 3000);
+}
+
+function guardOtherTabs() {
+  if (!("BroadcastChannel" in window)) return;
+  const channel = new BroadcastChannel(`avlab-${config.token}`);
+  channel.onmessage = (event) => {
+    if (event.data === "hello") channel.postMessage("here");
+    if (event.data === "here" && !otherTab) {
+      otherTab = true;
+      stopMedia();
+      setPhase("other-tab");
+      mount(h("div", { class: "intro", role: "alert", id: "other-tab" }, h("p", { text: t("other_tab") })));
+    }
+  };
+  channel.postMessage("hello");
+}
+
+async function run() {
+  guardOtherTabs();
+  await outbox.open();
+  const response = await api("/session");
+  if (!response.ok) {
+    const body = await response.json().catch(() => ({}));
+    mount(h("div", { class: "intro", role: "alert" }, h("p", { text: body.message || t("error.back") })));
+    return;
+  }
+  doc = await response.json();
+  const pending = outbox.pendingSeqs();
+  for (const item of doc.items) if (pending.has(item.seq)) item.answered = true;
+  outbox.flush();
+  let index = doc.items.findIndex((i) => !i.answered);
+  if (index < 0) { await finish(); return; }
+  const resumed = index > 0;
+  preloadFrom(index);
+  await startScreen(resumed);
+  let previous = index > 0 ? doc.items[index - 1] : null;
+  let firstShown = true;
+  while (index < doc.items.length) {
+    const item = doc.items[index];
+    const block = blockOf(item.block);
+    const newBlock = !previous || previous.block !== item.block;
+    const practiceDone = previous && previous.block === item.block && previous.practice && !item.practice;
+    if (newBlock || practiceDone) await intro(block, { resumed: firstShown && resumed, practiceDone });
+    firstShown = false;
+    preloadFrom(index + 1);
+    updateProgress(item);
+    if (item.kind === "question") {
+      const group = [];
+      while (index < doc.items.length && doc.items[index].block === item.block && doc.items[index].kind === "question") {
+        if (!doc.items[index].answered) group.push(doc.items[index]);
+        index += 1;
+      }
+      setPhase("questions", item.seq);
+      const answers = await question.presentBlock(context(item), group);
+      for (const [it, body] of answers) {
+        await queue(it, { ...body, idempotency_key: key(), seq: it.seq });
+      }
+      previous = group[group.length - 1] || item;
+      continue;
+    }
+    setPhase("trial", item.seq);
+    const body = await KINDS[item.kind].present(context(item));
+    await queue(item, { ...body, idempotency_key: key(), seq: item.seq });
+    previous = item;
+    index += 1;
+  }
+  await finish();
+}
+
+run().catch((err) => {
+  console.error(err);
+  if (document.body.dataset.phase !== "other-tab") {
+    mount(h("div", { class: "intro", role: "alert" }, h("p", { text: `${t("error.back")} (${err.message || err})` })));
+  }
+});
