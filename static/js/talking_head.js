@@ -108,6 +108,27 @@ function lipCurve(a, b, yMid, handle) {
   return `C ${f1(a.x + dir * handle)} ${f1(c)} ${f1(b.x - dir * handle)} ${f1(c)} ${pt(b)}`;
 }
 
+// A brow as a filled band along the quadratic inner -> control -> outer, tapering in
+// half-thickness from `wInner` to `wOuter`.
+function browOutline(inner, control, outer, wInner, wOuter) {
+  const top = [];
+  const bottom = [];
+  const steps = 14;
+  for (let k = 0; k <= steps; k++) {
+    const t = k / steps;
+    const u = 1 - t;
+    const x = u * u * inner.x + 2 * u * t * control.x + t * t * outer.x;
+    const y = u * u * inner.y + 2 * u * t * control.y + t * t * outer.y;
+    const dx = 2 * u * (control.x - inner.x) + 2 * t * (outer.x - control.x);
+    const dy = 2 * u * (control.y - inner.y) + 2 * t * (outer.y - control.y);
+    const length = Math.hypot(dx, dy) || 1;
+    const w = wInner + (wOuter - wInner) * t;
+    top.push(`${f1(x + (dy / length) * w)} ${f1(y - (dx / length) * w)}`);
+    bottom.push(`${f1(x - (dy / length) * w)} ${f1(y + (dx / length) * w)}`);
+  }
+  return `M ${top.join(" L ")} L ${bottom.reverse().join(" L ")} Z`;
+}
+
 function mouthGeometry(f) {
   const jaw = Math.max(f.open_jaw, -40) * FAPU.MNS;
   let upper = MOUTH.y + f.lower_t_midlip * FAPU.MNS;
@@ -225,10 +246,10 @@ export function createTalkingHead(container, options = {}) {
   // Brows and the frown lines between them.
   const brows = {};
   for (const side of ["l", "r"]) {
-    brows[side] = el("path", { fill: "none", stroke: COLOURS.brow, "stroke-width": 7,
-      "stroke-linecap": "round", "stroke-linejoin": "round" }, svg);
+    brows[side] = el("path", { fill: COLOURS.brow, stroke: COLOURS.brow, "stroke-width": 1.5,
+      "stroke-linejoin": "round" }, svg);
   }
-  const frownLines = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 1.8,
+  const frownLines = el("path", { fill: "none", stroke: COLOURS.line, "stroke-width": 1.6,
     "stroke-linecap": "round", opacity: 0 }, svg);
 
   // Nose: bridge shadow, wings, nostrils and the wrinkles of raise_nose.
@@ -374,15 +395,20 @@ export function createTalkingHead(container, options = {}) {
         x: c.x + sign * 27,
         y: c.y - 29 - f[`raise_${side}_o_eyebrow`] * FAPU.ENS,
       };
-      // The arch sits above the line joining the ends, so a raised inner end slants the brow.
-      const archY = (innerBrow.y + outerBrow.y) / 2 - 6;
-      brows[side].setAttribute("d",
-        `M ${pt(innerBrow)} Q ${f1(c.x + sign * 4)} ${f1(2 * archY - (innerBrow.y + outerBrow.y) / 2)} ` +
-        `${pt(outerBrow)}`);
+      // Between its FAP-driven ends the brow bends with their difference: a raised inner end
+      // (sad) pulls the peak inwards; a lowered one (angry) flattens it into a slope.
+      const tilt = clamp(innerBrow.y - outerBrow.y, -12, 12) * -1;
+      const arch = clamp(6 + 0.35 * tilt, 1.5, 9);
+      const control = {
+        x: c.x + sign * 4 - sign * 1.4 * tilt,
+        y: 2 * ((innerBrow.y + outerBrow.y) / 2 - arch) - (innerBrow.y + outerBrow.y) / 2,
+      };
+      brows[side].setAttribute("d", browOutline(innerBrow, control, outerBrow,
+        3.6 + 0.1 * Math.max(0, squeeze), 2.0));
     }
     const squeeze = Math.max(0, (f.squeeze_l_eyebrow + f.squeeze_r_eyebrow) / 2);
-    frownLines.setAttribute("d", "M 193 168 L 195 186 M 207 168 L 205 186");
-    frownLines.setAttribute("opacity", f1(clamp(squeeze / 120, 0, 0.9)));
+    frownLines.setAttribute("d", "M 192 164 Q 195 176 194 188 M 208 164 Q 205 176 206 188");
+    frownLines.setAttribute("opacity", f1(clamp(squeeze / 100, 0, 1)));
 
     const noseLift = f.raise_nose * FAPU.ENS;
     const wingY = NOSE_TIP.y - 4 - noseLift;
