@@ -294,6 +294,7 @@ export function createTalkingHead(container, options = {}) {
 
   let track = null;
   let lastTime = null;
+  const followers = new Set();
   let lastGeometry = null;
 
   function drawFaps(input) {
@@ -469,11 +470,14 @@ export function createTalkingHead(container, options = {}) {
       const onSeek = () => head.drawAt(media.currentTime);
       media.addEventListener("seeked", onSeek);
       tick();
-      return () => {
+      const stop = () => {
         running = false;
         cancelAnimationFrame(handle);
         media.removeEventListener("seeked", onSeek);
+        followers.delete(stop);
       };
+      followers.add(stop);
+      return stop;
     },
     /** The time of the last frame drawn from the track (null for an explicit pose). */
     get lastTime() {
@@ -487,8 +491,9 @@ export function createTalkingHead(container, options = {}) {
     get duration() {
       return track ? Math.max(0, track.frames.length - 1) / track.fps : 0;
     },
-    /** Remove the head from the page. */
+    /** Stop following any media and remove the head from the page. */
     destroy() {
+      for (const stop of [...followers]) stop();
       track = null;
       svg.remove();
     },

@@ -253,3 +253,21 @@ def test_a_broken_track_is_reported_on_the_page(browser: Any, site: dict) -> Non
     page.evaluate("() => window.avlabPreview.ready")
     assert "HTTP 404" in page.text_content("#status")
     page.close()
+
+
+def test_destroy_stops_following_and_removes_the_face(browser: Any, site: dict) -> None:
+    page = _open_clip(browser, site, "speech")
+    result = page.evaluate(
+        """async () => {
+            const head = window.avlabHead;
+            const audio = document.getElementById('audio');
+            head.destroy();
+            audio.currentTime = 0.5;
+            await new Promise((done) => setTimeout(done, 100));
+            return { svgs: document.querySelectorAll('svg[data-avlab-head]').length,
+                     time: head.lastTime };
+        }"""
+    )
+    assert result["svgs"] == 0
+    assert result["time"] != pytest.approx(0.5)
+    page.close()

@@ -78,3 +78,19 @@ def test_video_frames_are_drawn_at_exact_times_and_repeat_exactly(tmp_path: Path
 def test_unknown_video_extensions_are_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="use .mp4 or .webm"):
         render_video(_jaw_track(), None, tmp_path / "clip.gif")
+
+
+def test_render_video_command_writes_the_file(tmp_path: Path) -> None:
+    from click.testing import CliRunner
+
+    from synthesis.cli_tutor import render_video as command
+    from synthesis.tracks import track_from_dict, write_track
+
+    track = write_track(track_from_dict(_jaw_track()), tmp_path / "clip.track.json")
+    audio = encode_audio(_tone(0.5), 22050, tmp_path / "clip.m4a")
+    out = tmp_path / "clip.mp4"
+    args = [str(track), str(audio), str(out), "--fps", "10", "--scale", "0.5"]
+    result = CliRunner().invoke(command, args)
+    assert result.exit_code == 0, result.output
+    assert f"wrote {out}" in result.output
+    assert len(_frames(out)) == 6
