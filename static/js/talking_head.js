@@ -439,8 +439,9 @@ export function createTalkingHead(container, options = {}) {
   }
 
   const head = {
-    /** The SVG element the head draws into. */
+    /** The SVG element the head draws into, and the container element it was put in. */
     svg,
+    container,
     /** Use `trackData` (a parsed avlab-fap-track object) and draw its first frame. */
     load(trackData) {
       track = checkTrack(trackData);

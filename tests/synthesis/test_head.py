@@ -265,9 +265,10 @@ def test_destroy_stops_following_and_removes_the_face(browser: Any, site: dict) 
             audio.currentTime = 0.5;
             await new Promise((done) => setTimeout(done, 100));
             return { svgs: document.querySelectorAll('svg[data-avlab-head]').length,
-                     time: head.lastTime };
+                     time: head.lastTime, container: head.container.id };
         }"""
     )
     assert result["svgs"] == 0
+    assert result["container"] == "face"  # the element the head was created in
     assert result["time"] != pytest.approx(0.5)
     page.close()
