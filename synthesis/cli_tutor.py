@@ -52,3 +52,61 @@ def render_video(track: Path, audio: Path, out: Path, fps: float, scale: float) 
 
     result = render.render_video(track, audio, out, fps=fps, scale=scale)
     click.echo(f"wrote {result}")
+
+
+@click.command("make-head-clip")
+@click.argument("out", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--text", help="Swedish text to speak with eSpeak NG ([[...]] = phoneme code).")
+@click.option(
+    "--recording",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="A recorded voice instead of --text (needs --alignment).",
+)
+@click.option(
+    "--alignment",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="The recording's phones: a Praat TextGrid or a JSON list of {symbol, start, end}.",
+)
+@click.option("--tier", default=None, help="TextGrid tier with the phones (default: 'phones').")
+@click.option("--emotion", default="neutral", show_default=True, help="The face's emotion.")
+@click.option("--voice-emotion", default=None, help="The voice's emotion (default: --emotion).")
+@click.option("--variant", default=None, help="eSpeak voice variant, e.g. f3 (female).")
+@click.option("--fps", default=60.0, show_default=True, help="Frame rate of the face track.")
+def make_head_clip(
+    out: Path,
+    text: str | None,
+    recording: Path | None,
+    alignment: Path | None,
+    tier: str | None,
+    emotion: str,
+    voice_emotion: str | None,
+    variant: str | None,
+    fps: float,
+) -> None:
+    """Make a talking-head clip OUT.track.json + OUT.m4a from text or a recording."""
+    from synthesis.espeak import speak
+    from synthesis.prosody import prosody_for
+    from synthesis.render import encode_audio
+    from synthesis.tracks import load_recording, speech_track, write_track
+
+    if (text is None) == (recording is None):
+        raise click.UsageError("give either --text or --recording")
+    if recording is not None and alignment is None:
+        raise click.UsageError("--recording needs --alignment")
+    try:
+        if text is not None:
+            prosody = prosody_for(voice_emotion or emotion)
+            utterance = speak(text, prosody=prosody, variant=variant)
+        else:
+            utterance = load_recording(recording, alignment, tier=tier)
+        tracks = speech_track(
+            utterance.phones, emotion=emotion, duration=utterance.duration, fps=fps
+        )
+    except ValueError as error:
+        raise click.ClickException(str(error)) from error
+    base = out.with_name(out.name.removesuffix(".track.json").removesuffix(".m4a"))
+    track_path = write_track(tracks, base.with_name(base.name + ".track.json"))
+    audio_path = encode_audio(
+        utterance.samples, utterance.sample_rate, base.with_name(base.name + ".m4a")
+    )
+    click.echo(f"wrote {track_path} and {audio_path} ({utterance.duration:.2f} s)")

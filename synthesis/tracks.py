@@ -14,8 +14,10 @@ from typing import Any
 
 import numpy as np
 
+from synthesis.espeak import Utterance
 from synthesis.fap import FapTracks
 from synthesis.phones import Phone
+from synthesis.render import decode_audio
 
 TRACK_FORMAT = "avlab-fap-track"
 TRACK_VERSION = 1
@@ -140,6 +142,33 @@ def read_alignment(path: str | Path, *, tier: str | None = None) -> list[Phone]:
         phones = _textgrid_phones(path, tier)
     _check_alignment(phones, path)
     return phones
+
+
+def load_recording(
+    audio: str | Path, alignment: str | Path, *, tier: str | None = None, sample_rate: int = 22050
+) -> Utterance:
+    """Read a recording and its phone alignment as an Utterance, like one from ``speak``.
+
+    The alignment must fit the audio (ending at most 50 ms after it); a gap after its last
+    phone becomes silence ("_"), so the phones again end exactly at the audio's end.
+    """
+    samples = decode_audio(audio, sample_rate=sample_rate)
+    duration = len(samples) / sample_rate
+    phones = read_alignment(alignment, tier=tier)
+    if phones[-1].end > duration + 0.05:
+        raise ValueError(
+            f"{alignment}: the alignment ends at {phones[-1].end:.3f} s, after the audio "
+            f"({duration:.3f} s)"
+        )
+    phones = [p for p in phones if p.start < duration]
+    last = phones[-1]
+    if last.end >= duration - 1e-3:
+        phones[-1] = Phone(last.symbol, last.start, duration)
+    else:
+        phones.append(Phone("_", last.end, duration))
+    if phones[0].start > 0:
+        phones.insert(0, Phone("_", 0.0, phones[0].start))
+    return Utterance(samples=samples, sample_rate=sample_rate, phones=phones, voice="recording")
 
 
 def _textgrid_phones(path: Path, tier: str | None) -> list[Phone]:

@@ -123,3 +123,62 @@ def test_read_alignment_from_a_textgrid_and_json(tmp_path: Path) -> None:
         read_alignment(as_json)
     with pytest.raises(ValueError, match="no interval tier 'syllables'"):
         read_alignment(path, tier="syllables")
+
+
+def _recording(tmp_path: Path, seconds: float) -> Path:
+    from synthesis.render import encode_audio
+
+    tone = (4000 * np.sin(np.arange(int(seconds * 22050)) * 0.05)).astype(np.int16)
+    return encode_audio(tone, 22050, tmp_path / "take.wav")
+
+
+def test_load_recording_fits_the_alignment_to_the_audio(tmp_path: Path) -> None:
+    from synthesis.tracks import load_recording
+
+    audio = _recording(tmp_path, 0.8)
+    alignment = tmp_path / "take.json"
+    alignment.write_text(
+        json.dumps(
+            [{"symbol": "m", "start": 0.1, "end": 0.3}, {"symbol": "a", "start": 0.3, "end": 0.6}]
+        )
+    )
+    utterance = load_recording(audio, alignment)
+    assert [(p.symbol, p.start, p.end) for p in utterance.phones] == [
+        ("_", 0.0, 0.1),
+        ("m", 0.1, 0.3),
+        ("a", 0.3, 0.6),
+        ("_", 0.6, pytest.approx(0.8)),
+    ]
+    assert utterance.duration == pytest.approx(0.8)
+    alignment.write_text(json.dumps([{"symbol": "a", "start": 0.0, "end": 1.2}]))
+    with pytest.raises(ValueError, match="after the audio"):
+        load_recording(audio, alignment)
+
+
+def test_make_head_clip_from_text_and_from_a_recording(tmp_path: Path) -> None:
+    from click.testing import CliRunner
+
+    from synthesis.cli_tutor import make_head_clip
+
+    runner = CliRunner()
+    result = runner.invoke(
+        make_head_clip, [str(tmp_path / "hej"), "--text", "Hej då!", "--emotion", "happy"]
+    )
+    assert result.exit_code == 0, result.output
+    track = read_track(tmp_path / "hej.track.json")
+    assert track.emotion == "happy" and (tmp_path / "hej.m4a").is_file()
+
+    audio = _recording(tmp_path, 0.5)
+    alignment = tmp_path / "take.json"
+    alignment.write_text(
+        json.dumps(
+            [{"symbol": "m", "start": 0.0, "end": 0.2}, {"symbol": "a", "start": 0.2, "end": 0.5}]
+        )
+    )
+    args = [str(tmp_path / "take"), "--recording", str(audio), "--alignment", str(alignment)]
+    result = runner.invoke(make_head_clip, args)
+    assert result.exit_code == 0, result.output
+    assert read_track(tmp_path / "take.track.json").duration == pytest.approx(0.5, abs=0.02)
+
+    result = runner.invoke(make_head_clip, [str(tmp_path / "x"), "--recording", str(audio)])
+    assert result.exit_code != 0 and "needs --alignment" in result.output
