@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.signal import lfilter
@@ -33,9 +34,9 @@ from synthesis.mocap.markers import (
     neutral_positions,
 )
 from synthesis.mocap.qualisys import write_tsv
-from synthesis.model import ArticulationModel
+from synthesis.model import ArticulationModel, viseme_sequence
 from synthesis.phones import Phone
-from synthesis.visemes import viseme_of
+from synthesis.visemes import VISEMES, viseme_of
 
 CORPUS_FORMAT = "avlab-mocap-corpus"
 
@@ -405,3 +406,52 @@ def write_corpus(
     path = out / "corpus.json"
     path.write_text(json.dumps(manifest, indent=1) + "\n")
     return path
+
+
+def recovery(
+    model: ArticulationModel, rng: np.random.Generator, *, sentences: int = 20
+) -> dict[str, Any]:
+    """Compare a model trained on simulated data with the simulator's truth on fresh sentences.
+
+    Returns, per measured FAP, the RMSE (FAP units) between the model's and the true noise-free
+    tracks, the true range over these sentences and their ratio; and the recovered viseme
+    targets in FAP space against the true ones (visemes with at least 20 occurrences).
+    """
+    truth = true_model(model.emotion)
+    settings = SimulationSettings()
+    true_tracks, predicted = [], []
+    counts = np.zeros(len(VISEMES))
+    for _ in range(sentences):
+        phones = simulate_phones(rng, tempo=TEMPO[model.emotion], words=settings.words)
+        true_tracks.append(truth.predict(phones).select(model.fap_names).values)
+        predicted.append(model.predict(phones).select(model.fap_names).values)
+        np.add.at(counts, viseme_sequence(phones).viseme, 1)
+    a, b = np.concatenate(true_tracks), np.concatenate(predicted)
+    rmse = np.sqrt(((a - b) ** 2).mean(axis=0))
+    span = a.max(axis=0) - a.min(axis=0)
+    recovered = model.mean + model.params.target @ model.components  # (V, FAPs)
+    true_targets = truth.params.target  # (V, MEASURED_FAPS), the same order
+    frequent = counts >= 20
+    moving = span > 20.0
+    target_error = np.abs(recovered - true_targets)[frequent][:, moving]
+    return {
+        "emotion": model.emotion,
+        "sentences": sentences,
+        "rmse": dict(zip(model.fap_names, rmse.round(2).tolist(), strict=True)),
+        "true_range": dict(zip(model.fap_names, span.round(1).tolist(), strict=True)),
+        "rmse_over_range": {
+            n: round(float(r / s), 4)
+            for n, r, s in zip(model.fap_names, rmse, span, strict=True)
+            if s > 20.0
+        },
+        "target_abs_error_median": round(float(np.median(target_error)), 2),
+        "target_abs_error_p90": round(float(np.percentile(target_error, 90)), 2),
+        "targets": {
+            VISEMES[v]: {
+                n: [round(float(recovered[v, j]), 1), round(float(true_targets[v, j]), 1)]
+                for j, n in enumerate(model.fap_names)
+                if moving[j]
+            }
+            for v in np.flatnonzero(frequent)
+        },
+    }
