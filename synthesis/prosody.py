@@ -44,7 +44,7 @@ EMOTION_PROSODY: dict[str, Prosody] = {
     "neutral": Prosody(pitch=50, pitch_range=50, rate=160, volume=100),
     "happy": Prosody(pitch=68, pitch_range=85, rate=175, volume=115),
     "sad": Prosody(pitch=35, pitch_range=15, rate=125, volume=75),
-    "angry": Prosody(pitch=42, pitch_range=80, rate=180, volume=170),
+    "angry": Prosody(pitch=42, pitch_range=80, rate=180, volume=150),
     "surprise": Prosody(pitch=72, pitch_range=95, rate=170, volume=120),
     "fear": Prosody(pitch=75, pitch_range=30, rate=195, volume=95),
     "disgust": Prosody(pitch=38, pitch_range=40, rate=130, volume=100),
