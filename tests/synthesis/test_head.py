@@ -272,3 +272,19 @@ def test_destroy_stops_following_and_removes_the_face(browser: Any, site: dict) 
     assert result["container"] == "face"  # the element the head was created in
     assert result["time"] != pytest.approx(0.5)
     page.close()
+
+
+def test_frames_are_interpolated_and_clamped_to_the_track(browser: Any, site: dict) -> None:
+    page = _open_clip(browser, site, "speech")
+    values = page.evaluate(
+        """async () => {
+            const { fapsAt } = await import('/static/js/talking_head.js');
+            const track = { format: 'avlab-fap-track', version: 1, fps: 10, emotion: 'neutral',
+                            names: ['open_jaw', 'raise_nose'],
+                            frames: [[0, 5], [100, 5], [300, 5]] };
+            return [-1, 0.05, 0.1, 0.15, 0.2, 9].map((t) => fapsAt(track, t).open_jaw)
+                .concat([fapsAt(track, 0.15).raise_nose, fapsAt(track, 0.15).close_t_l_eyelid]);
+        }"""
+    )
+    assert values == pytest.approx([0, 50, 100, 200, 300, 300, 5, 0])
+    page.close()
