@@ -437,6 +437,7 @@ def recovery(
     return {
         "emotion": model.emotion,
         "sentences": sentences,
+        "dominance_first_component": _dominance_recovery(model, truth, frequent),
         "rmse": dict(zip(model.fap_names, rmse.round(2).tolist(), strict=True)),
         "true_range": dict(zip(model.fap_names, span.round(1).tolist(), strict=True)),
         "rmse_over_range": {
@@ -455,3 +456,32 @@ def recovery(
             for v in np.flatnonzero(frequent)
         },
     }
+
+
+def _dominance_recovery(
+    model: ArticulationModel, truth: ArticulationModel, frequent: np.ndarray
+) -> dict[str, dict[str, list[float]]]:
+    """Return recovered vs true alpha, theta, phi, c of the first component per frequent viseme.
+
+    The truth gives every FAP of a viseme one dominance function, so any component should find
+    it; alphas matter only relative to each other, so both are divided by their geometric mean
+    over the frequent visemes.
+    """
+    rows = np.flatnonzero(frequent)
+    got, want = model.params.take([0]), truth.params.take([0])
+
+    def relative(alpha: np.ndarray) -> np.ndarray:
+        return alpha[rows, 0] / np.exp(np.log(alpha[rows, 0]).mean())
+
+    out = {}
+    for k, v in enumerate(rows):
+        out[VISEMES[v]] = {
+            "alpha_relative": [
+                round(float(relative(got.alpha)[k]), 2),
+                round(float(relative(want.alpha)[k]), 2),
+            ],
+            "theta": [round(float(got.theta[v, 0]), 1), round(float(want.theta[v, 0]), 1)],
+            "phi": [round(float(got.phi[v, 0]), 1), round(float(want.phi[v, 0]), 1)],
+            "c": [round(float(got.shape[v, 0]), 2), round(float(want.shape[v, 0]), 2)],
+        }
+    return out
