@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy import optimize, special, stats
+from scipy import optimize, stats
 
 from analysis.coding import codes_of, count_cells
 from analysis.errors import AnalysisInputError
@@ -30,6 +30,7 @@ class Fit:
 
     probabilities: np.ndarray
     parameters: int
+    theta: np.ndarray | None = None
 
 
 def cell_counts(
@@ -131,12 +132,14 @@ def fit_single_channel(counts: np.ndarray, *, channel: str) -> Fit:
     )
 
 
-def fit_flmp(counts: np.ndarray) -> Fit:
+def fit_flmp(counts: np.ndarray, start: np.ndarray | None = None) -> Fit:
     """Fit the FLMP as a main-effects multinomial logit, response ~ audio + visual.
 
     Parameters
     ----------
     counts : ndarray of shape (nA, nV, R)
+    start : ndarray, optional
+        Starting parameters (e.g. a previous fit's ``theta``).
 
     Returns
     -------
@@ -160,38 +163,55 @@ def fit_flmp(counts: np.ndarray) -> Fit:
     def objective(theta: np.ndarray) -> tuple[float, np.ndarray]:
         beta = np.column_stack([np.zeros(n_par), theta.reshape(n_par, n_r - 1)])
         eta = design @ beta
-        logp = eta - special.logsumexp(eta, axis=1, keepdims=True)
+        logp = _log_softmax(eta)
         grad = design.T @ (n * np.exp(logp) - y)
         return -float(np.sum(y * logp)), grad[:, 1:].ravel()
 
-    probs = _minimise(
-        objective, np.zeros(n_par * (n_r - 1)), lambda th: _softmax_rows(design, th, n_par, n_r)
-    )
-    return Fit(probs.reshape(counts.shape), n_par * (n_r - 1))
+    theta = _minimise(objective, _start(start, n_par * (n_r - 1)))
+    probs = _softmax_rows(design, theta, n_par, n_r)
+    return Fit(probs.reshape(counts.shape), n_par * (n_r - 1), theta)
+
+
+def _start(start: np.ndarray | None, size: int, default: np.ndarray | None = None) -> np.ndarray:
+    if start is not None and start.shape == (size,):
+        return start
+    return np.zeros(size) if default is None else default
+
+
+def _log_softmax(x: np.ndarray) -> np.ndarray:
+    # By hand: scipy.special's versions cost ~100 us a call, which dominates these small fits.
+    shifted = x - x.max(axis=-1, keepdims=True)
+    return shifted - np.log(np.exp(shifted).sum(axis=-1, keepdims=True))
+
+
+def _softmax(x: np.ndarray, axis: int = -1) -> np.ndarray:
+    return np.exp(_log_softmax(x))
 
 
 def _softmax_rows(design: np.ndarray, theta: np.ndarray, n_par: int, n_r: int) -> np.ndarray:
     beta = np.column_stack([np.zeros(n_par), theta.reshape(n_par, n_r - 1)])
-    return special.softmax(design @ beta, axis=1)
+    return _softmax(design @ beta, axis=1)
 
 
-def _minimise(objective: Callable, start: np.ndarray, predict: Callable) -> np.ndarray:
+def _minimise(objective: Callable, start: np.ndarray) -> np.ndarray:
     res = optimize.minimize(
         objective,
         start,
         jac=True,
         method="L-BFGS-B",
-        options={"maxiter": 20000, "gtol": 1e-9, "ftol": 1e-14},
+        options={"maxiter": 5000, "gtol": 1e-7, "ftol": 1e-12},
     )
-    return predict(res.x)
+    return res.x
 
 
-def fit_wtav(counts: np.ndarray) -> Fit:
+def fit_wtav(counts: np.ndarray, start: np.ndarray | None = None) -> Fit:
     """Fit the weighted-averaging model P = w A_i + (1 - w) V_k.
 
     Parameters
     ----------
     counts : ndarray of shape (nA, nV, R)
+    start : ndarray, optional
+        Starting parameters (e.g. a previous fit's ``theta``).
 
     Returns
     -------
@@ -203,12 +223,12 @@ def fit_wtav(counts: np.ndarray) -> Fit:
     has_a, has_v = _present(counts)
     audio = fit_single_channel(counts, channel="audio").probabilities[:, 0, :]
     visual = fit_single_channel(counts, channel="visual").probabilities[0, :, :]
-    start = np.concatenate([np.log(audio + 0.05).ravel(), np.log(visual + 0.05).ravel(), [0.0]])
+    default = np.concatenate([np.log(audio + 0.05).ravel(), np.log(visual + 0.05).ravel(), [0]])
 
     def unpack(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        a = special.softmax(theta[: n_a * n_r].reshape(n_a, n_r), axis=1)
-        v = special.softmax(theta[n_a * n_r : -1].reshape(n_v, n_r), axis=1)
-        return a, v, float(special.expit(theta[-1]))
+        a = _softmax(theta[: n_a * n_r].reshape(n_a, n_r), axis=1)
+        v = _softmax(theta[n_a * n_r : -1].reshape(n_v, n_r), axis=1)
+        return a, v, float(1 / (1 + np.exp(-theta[-1])))
 
     def predict(theta: np.ndarray) -> np.ndarray:
         a, v, w = unpack(theta)
@@ -226,22 +246,16 @@ def fit_wtav(counts: np.ndarray) -> Fit:
         value = -log_likelihood(counts, probs)
         return value, -np.concatenate([grad_a.ravel(), grad_v.ravel(), [grad_w]])
 
-    res = optimize.minimize(
-        objective,
-        start,
-        jac=True,
-        method="L-BFGS-B",
-        options={"maxiter": 20000, "gtol": 1e-9, "ftol": 1e-14},
-    )
-    return Fit(predict(res.x), int((has_a.sum() + has_v.sum() - 1) * (n_r - 1)))
+    theta = _minimise(objective, _start(start, len(default), default.astype(float)))
+    return Fit(predict(theta), int((has_a.sum() + has_v.sum() - 1) * (n_r - 1)), theta)
 
 
-MODELS: dict[str, Callable[[np.ndarray], Fit]] = {
+MODELS: dict[str, Callable[..., Fit]] = {
     "FLMP (main-effects logit)": fit_flmp,
     "WTAV (weighted averaging)": fit_wtav,
-    "saturated (audio x visual)": fit_saturated,
-    "audio only": lambda c: fit_single_channel(c, channel="audio"),
-    "visual only": lambda c: fit_single_channel(c, channel="visual"),
+    "saturated (audio x visual)": lambda c, start=None: fit_saturated(c),
+    "audio only": lambda c, start=None: fit_single_channel(c, channel="audio"),
+    "visual only": lambda c, start=None: fit_single_channel(c, channel="visual"),
 }
 
 
@@ -302,7 +316,7 @@ def model_table(
                 "AIC": 2 * result.parameters - 2 * ll,
                 "BIC": result.parameters * np.log(n_answers) - 2 * ll,
                 "RMSD": rmsd(counts, result.probabilities),
-                "cv_loglik": _cross_validated(fit, by_participant, folds),
+                "cv_loglik": _cross_validated(fit, by_participant, folds, result.theta),
             }
         )
     return pd.DataFrame(rows)
@@ -317,7 +331,10 @@ def _folds(by_participant: np.ndarray | None, rng: np.random.Generator | None) -
 
 
 def _cross_validated(
-    fit: Callable[[np.ndarray], Fit], by_participant: np.ndarray | None, folds: np.ndarray
+    fit: Callable[..., Fit],
+    by_participant: np.ndarray | None,
+    folds: np.ndarray,
+    start: np.ndarray | None,
 ) -> float:
     if by_participant is None or len(folds) == 0:
         return float("nan")
@@ -327,7 +344,7 @@ def _cross_validated(
         training = by_participant[folds != fold].sum(axis=0)
         # Cells never seen in training are predicted uniformly by the saturated model; a
         # small floor keeps a zero prediction for an unseen response finite.
-        probs = np.clip(fit(training).probabilities, 1e-6, None)
+        probs = np.clip(fit(training, start=start).probabilities, 1e-6, None)
         probs = probs / probs.sum(axis=-1, keepdims=True)
         total += log_likelihood(held_out, probs)
     return total

@@ -296,7 +296,7 @@ def plot_following(
             color=CHANNEL_COLOURS[measure],
             edgecolor="black",
             linewidth=0.5,
-            hatch="//" if measure == "pO" else None,
+            hatch=None,
             label=CHANNEL_NAMES[measure],
         )
         ax.errorbar(

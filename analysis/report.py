@@ -56,6 +56,7 @@ class _Writer:
     """Collects the files written and the HTML of each section."""
 
     out_dir: Path
+    figures: bool = True
     written: list[Path] = field(default_factory=list)
     html_parts: list[str] = field(default_factory=list)
 
@@ -88,7 +89,10 @@ class _Writer:
                 f'<p class="files">{links}</p></div>'
             )
 
-    def figure(self, name: str, fig: Any, caption: str) -> None:
+    def figure(self, name: str, draw: Callable[[], Any], caption: str) -> None:
+        if not self.figures:
+            return
+        fig = draw()
         figures = self.out_dir / "figures"
         figures.mkdir(parents=True, exist_ok=True)
         png, svg = figures / f"{name}.png", figures / f"{name}.svg"
@@ -109,11 +113,12 @@ class _Writer:
         self.html_parts += [f"<p>{html.escape(p)}</p>" for p in paragraphs]
 
 
-def _new_figure(size: tuple[float, float]) -> tuple[Any, Any]:
+def _drawn(size: tuple[float, float], plot: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=size, layout="constrained")
-    return fig, fig.add_subplot()
+    plot(*args, ax=fig.add_subplot(), **kwargs)
+    return fig
 
 
 def _rngs(seed: int) -> dict[str, np.random.Generator]:
@@ -152,6 +157,7 @@ def build(
     n_permutations: int = DEFAULT_PERMUTATIONS,
     n_bootstrap: int = DEFAULT_BOOTSTRAP,
     progress: Callable[[str], None] | None = None,
+    figures: bool = True,
 ) -> list[Path]:
     """Compute every table and figure of a study and write them with report.html.
 
@@ -171,6 +177,8 @@ def build(
         Bootstrap resamples.
     progress : callable, optional
         Called with a short message before each long step.
+    figures : bool
+        Draw the figures (False writes only tables, report and metadata: for quick checks).
 
     Returns
     -------
@@ -188,7 +196,7 @@ def build(
     say = progress or (lambda message: None)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    writer = _Writer(out_dir)
+    writer = _Writer(out_dir, figures=figures)
     rng = _rngs(seed)
     definition = study.definition
     kept, excluded = apply_exclusions(study.answers, exclusion_rules(definition))
@@ -339,9 +347,11 @@ def _confusion_section(
         _wide_display(cm),
         "Confusion matrix: percent (count) per audio x visual column",
     )
-    fig, ax = _new_figure((11, 4.8))
-    plots.plot_confusion(cm, colors=colors, ax=ax)
-    writer.figure("confusion", fig, "Response distribution per audio-visual stimulus.")
+    writer.figure(
+        "confusion",
+        lambda: _drawn((11, 4.8), plots.plot_confusion, cm, colors=colors),
+        "Response distribution per audio-visual stimulus.",
+    )
     if roles.context:
         by_ctx = confusion.confusion_table(
             fc,
@@ -423,9 +433,11 @@ def _context_section(
     writer.table(
         "context_tests", pd.concat([perm, tests], ignore_index=True), "Tests of context bias"
     )
-    fig, ax = _new_figure((8, 4.5))
-    plots.plot_context_bias(counts, colors=colors, ax=ax)
-    writer.figure("context_bias", fig, "Responses per context (the paper's Figure 4).")
+    writer.figure(
+        "context_bias",
+        lambda: _drawn((8, 4.5), plots.plot_context_bias, counts, colors=colors),
+        "Responses per context (the paper's Figure 4).",
+    )
 
 
 def _channel_section(
@@ -447,10 +459,12 @@ def _channel_section(
         neutral = _neutral(level_list)
         rec = confusion.channel_recognition(cm, fixed=fixed, level=neutral)
         writer.table(name, rec, f"{title} ({fixed} = {neutral})")
-        fig, ax = _new_figure((7, 4))
-        plots.plot_channel_recognition(rec, title=title, colors=colors, ax=ax)
         writer.figure(
-            name, fig, f"{title} (the paper's Figure {'5' if fixed == 'audio' else '6'})."
+            name,
+            lambda rec=rec, title=title: _drawn(
+                (7, 4), plots.plot_channel_recognition, rec, title=title, colors=colors
+            ),
+            f"{title} (the paper's Figure {'5' if fixed == 'audio' else '6'}).",
         )
 
 
@@ -500,27 +514,36 @@ def _following_section(
         show=False,
     )
     writer.table("incongruent_gee", gee, "GEE: logit P(answer follows the face), bias-reduced SE")
-    fig, ax = _new_figure((12, 4.5))
-    plots.plot_following(channels.following_intervals(by_p), by_p, rng=rng["plots"], ax=ax)
-    writer.figure("incongruent_following", fig, "Channel following per incongruent pair.")
+    intervals = channels.following_intervals(by_p)
+    writer.figure(
+        "incongruent_following",
+        lambda: _drawn((12, 4.5), plots.plot_following, intervals, by_p, rng=rng["plots"]),
+        "Channel following per incongruent pair.",
+    )
     present = set(zip(inc[roles.audio].astype(str), inc[roles.visual].astype(str), strict=True))
     pairs = [p for p in dict.fromkeys(zip(cm["audio"], cm["visual"], strict=True)) if p in present]
-    ncols = 4
-    nrows = -(-len(pairs) // ncols)
+    writer.figure(
+        "incongruent_distributions",
+        lambda: _distribution_grid(cm, pairs, colors),
+        "Response distribution of every incongruent stimulus (the paper's Figures "
+        "7a and 7b are face sad / voice happy and face happy / voice sad).",
+    )
+
+
+def _distribution_grid(
+    cm: pd.DataFrame, pairs: list[tuple[str, str]], colors: dict[str, str]
+) -> Any:
     from matplotlib.figure import Figure
 
+    ncols = 4
+    nrows = -(-len(pairs) // ncols)
     fig = Figure(figsize=(3.2 * ncols, 2.6 * nrows), layout="constrained")
     axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
     for ax, (a, v) in zip(axes, pairs, strict=False):
         plots.plot_response_distribution(cm, audio=a, visual=v, colors=colors, ax=ax)
     for ax in axes[len(pairs) :]:
         ax.set_visible(False)
-    writer.figure(
-        "incongruent_distributions",
-        fig,
-        "Response distribution of every incongruent stimulus (the paper's Figures "
-        "7a and 7b are face sad / voice happy and face happy / voice sad).",
-    )
+    return fig
 
 
 def _recognition_section(
@@ -576,9 +599,11 @@ def _recognition_section(
         "(95 % percentile bootstrap over trials).",
     )
     writer.table("fleiss_kappa", fleiss, "Agreement between listeners (Fleiss' kappa)")
-    fig, ax = _new_figure((7, 4))
-    plots.plot_hu(by_p, colors=colors, ax=ax)
-    writer.figure("hu_vs_chance", fig, "Unbiased hit rate against chance per emotion.")
+    writer.figure(
+        "hu_vs_chance",
+        lambda: _drawn((7, 4), plots.plot_hu, by_p, colors=colors),
+        "Unbiased hit rate against chance per emotion.",
+    )
 
 
 def _model_section(
@@ -647,9 +672,11 @@ def _preference_section(
         preference.listener_preference(pw, target=target),
         f"Listeners as the unit: share of pairs where {target} was chosen, sign test",
     )
-    fig, ax = _new_figure((7, 3))
-    plots.plot_preference(table, condition=target, ax=ax)
-    writer.figure("preference", fig, f"Preference for the {target} clip (Table 2).")
+    writer.figure(
+        "preference",
+        lambda: _drawn((7, 3), plots.plot_preference, table, condition=target),
+        f"Preference for the {target} clip (Table 2).",
+    )
 
 
 def _questionnaire_section(
@@ -698,7 +725,9 @@ def analyze_export(
     context_factor: str | None = None,
     seed: int = DEFAULT_SEED,
     n_permutations: int = DEFAULT_PERMUTATIONS,
+    n_bootstrap: int = DEFAULT_BOOTSTRAP,
     progress: Callable[[str], None] | None = None,
+    figures: bool = True,
 ) -> list[Path]:
     """Read an export folder, resolve the factor roles and build the whole analysis.
 
@@ -711,8 +740,9 @@ def analyze_export(
     audio_factor, visual_factor, context_factor : str, optional
         Override or supply the factor roles (``--audio-factor`` ...).
     seed : int
-    n_permutations : int
+    n_permutations, n_bootstrap : int
     progress : callable, optional
+    figures : bool
 
     Returns
     -------
@@ -733,5 +763,7 @@ def analyze_export(
         roles=roles,
         seed=seed,
         n_permutations=n_permutations,
+        n_bootstrap=n_bootstrap,
         progress=progress,
+        figures=figures,
     )

@@ -1,0 +1,186 @@
+"""Bad input is refused with a message that names the problem; partial studies are analysed."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from analysis.errors import AnalysisInputError
+from analysis.exclusions import apply_exclusions
+from analysis.io import read_export
+from analysis.report import analyze_export
+from analysis.roles import Roles, resolve_roles
+
+
+def test_read_export_types_columns(tutor_study):
+    answers = tutor_study.answers
+    assert list(answers["audio"].cat.categories) == ["neutral", "happy", "sad", "angry"]
+    assert answers["rt_ms"].dtype.kind in "if"
+    assert tutor_study.definition["slug"] == "tutor"
+    assert len(tutor_study.participants) == 10
+
+
+def test_error_is_a_value_error():
+    assert issubclass(AnalysisInputError, ValueError)
+
+
+def test_missing_column_is_named(raw_answers, make_export):
+    with pytest.raises(AnalysisInputError, match="response"):
+        read_export(make_export(raw_answers.drop(columns=["response"])))
+
+
+def test_missing_answers_file_is_named(tmp_path):
+    with pytest.raises(AnalysisInputError, match="answers.csv"):
+        read_export(tmp_path)
+
+
+def test_unknown_response_label_is_named(raw_answers, make_export):
+    raw_answers.loc[3, "response"] = "surprised"
+    with pytest.raises(AnalysisInputError, match="surprised"):
+        read_export(make_export(raw_answers))
+
+
+def test_unknown_factor_level_is_named(raw_answers, make_export):
+    raw_answers.loc[5, "visual"] = "disgusted"
+    with pytest.raises(AnalysisInputError, match=r"disgusted.*'visual'"):
+        read_export(make_export(raw_answers))
+
+
+def test_unknown_pairwise_stimulus_is_named(raw_answers, make_export):
+    row = raw_answers.index[raw_answers["kind"] == "pairwise"][0]
+    raw_answers.loc[row, "chosen"] = "happy_trimodal"
+    with pytest.raises(AnalysisInputError, match="happy_trimodal"):
+        read_export(make_export(raw_answers))
+
+
+def test_empty_study_is_refused(raw_answers, make_export):
+    with pytest.raises(AnalysisInputError, match="empty"):
+        read_export(make_export(raw_answers.iloc[0:0]))
+
+
+def test_every_answer_excluded_is_refused(raw_answers, make_export, tmp_path):
+    raw_answers["excluded"] = "autoplay_blocked"
+    with pytest.raises(AnalysisInputError, match="excluded"):
+        analyze_export(make_export(raw_answers), tmp_path / "out")
+
+
+def test_completed_participant_without_answers_is_named(raw_answers, make_export):
+    answers = raw_answers.loc[raw_answers["participant"] != "p03"]
+    with pytest.raises(AnalysisInputError, match="p03"):
+        read_export(make_export(answers))
+
+
+def test_judged_trial_without_response_is_named(raw_answers, make_export):
+    raw_answers.loc[7, "response"] = ""
+    with pytest.raises(AnalysisInputError, match=r"without a response.*p01"):
+        read_export(make_export(raw_answers))
+
+
+def test_non_number_is_named(raw_answers, make_export):
+    raw_answers.loc[2, "rt_ms"] = "fast"
+    with pytest.raises(AnalysisInputError, match="rt_ms"):
+        read_export(make_export(raw_answers))
+
+
+def test_partly_completed_study_is_analysed_with_its_n(raw_answers, make_export, tmp_path):
+    participants = pd.read_csv(
+        make_export(name="full") / "participants.csv", dtype=str, keep_default_na=False
+    )
+    # p10 left after 20 identification trials; p11 opened the link and left at once.
+    late = raw_answers["participant"] == "p10"
+    early = (raw_answers["kind"] == "forced_choice") & (raw_answers["position"].astype(int) < 20)
+    keep = ~late | (early & (raw_answers["excluded"] == ""))
+    participants.loc[participants["participant"] == "p10", ["completed_at", "status"]] = [
+        "",
+        "started",
+    ]
+    participants.loc[len(participants)] = [
+        "p11",
+        "",
+        "",
+        "",
+        "2026-03-03T10:00:00.000Z",
+        "",
+        "started",
+    ]
+    export = make_export(raw_answers.loc[keep], participants=participants)
+    study = read_export(export)
+    assert study.answers["participant"].nunique() == 10
+    files = analyze_export(
+        export, tmp_path / "out", seed=1, n_permutations=99, n_bootstrap=99, figures=False
+    )
+    out = tmp_path / "out" / "tables"
+    cm = pd.read_csv(out / "confusion.csv")
+    assert cm["count"].sum() == 9 * 48 + 20
+    assert cm.groupby(["audio", "visual"])["n"].first().between(27, 30).all()
+    pref = pd.read_csv(out / "preference.csv")
+    assert (pref["n"] == 9).all()
+    summary = pd.read_csv(out / "participants_summary.csv").set_index("measure")["value"]
+    assert summary["participants with answers"] == "10"
+    assert summary["enrolled without answers (left out)"] == "1"
+    assert out / "confusion.csv" in files
+
+
+def test_roles_from_definition(tutor_study):
+    assert resolve_roles(tutor_study.definition) == Roles("audio", "visual", "situation")
+
+
+def test_roles_flags_override_and_are_checked(tutor_study):
+    roles = resolve_roles(tutor_study.definition, audio="visual", visual="audio")
+    assert (roles.audio, roles.visual) == ("visual", "audio")
+    with pytest.raises(AnalysisInputError, match="--context-factor 'scene'"):
+        resolve_roles(tutor_study.definition, context="scene")
+
+
+def test_roles_without_definition_name_the_flags():
+    with pytest.raises(AnalysisInputError) as info:
+        resolve_roles(None)
+    for flag in ("--audio-factor", "--visual-factor", "--context-factor"):
+        assert flag in str(info.value)
+    assert resolve_roles(None, audio="a", visual="v") == Roles("a", "v", None)
+
+
+def test_export_without_definition_is_refused_then_served_by_flags(make_export, tmp_path):
+    export = make_export(definition=False)
+    with pytest.raises(AnalysisInputError, match="--audio-factor"):
+        analyze_export(export, tmp_path / "refused")
+    study = read_export(export)
+    assert study.definition is None
+    files = analyze_export(
+        export,
+        tmp_path / "out",
+        audio_factor="audio",
+        visual_factor="visual",
+        context_factor="situation",
+        n_permutations=99,
+        n_bootstrap=99,
+        figures=False,
+    )
+    assert (tmp_path / "out" / "tables" / "confusion_by_context.csv") in files
+
+
+def test_role_naming_a_missing_column_names_the_flag(make_export, tmp_path):
+    export = make_export(definition=False)
+    with pytest.raises(AnalysisInputError, match="--visual-factor"):
+        analyze_export(export, tmp_path / "out", audio_factor="audio", visual_factor="face")
+
+
+def test_exclusions_counted_per_rule(tutor_study):
+    kept, summary = apply_exclusions(
+        tutor_study.answers, ["target_not_played_to_end", "autoplay_blocked"]
+    )
+    assert len(tutor_study.answers) - len(kept) == 3
+    assert summary.set_index("rule")["excluded"].to_dict() == {
+        "target_not_played_to_end": 2,
+        "autoplay_blocked": 1,
+    }
+
+
+def test_exclusions_without_playback_columns_say_so(tutor_study):
+    answers = tutor_study.answers.drop(
+        columns=["onset_lag_ms", "played_to_end", "stalls", "autoplay_blocked", "excluded"]
+    )
+    kept, summary = apply_exclusions(answers, ["target_not_played_to_end", "stalls_over"])
+    assert len(kept) == len(answers)
+    assert (summary["excluded"] == 0).all()
+    assert summary["note"].str.contains("nothing was excluded").all()
