@@ -39,6 +39,7 @@ const COLOURS = {
   cavity: "#3a1117",
   gum: "#e98b9c",
   teeth: "#f5f2ea",
+  toothLine: "#d6cfc0",
   tongue: "#cc5a6e",
   tongueTip: "#d46879",
   brow: "#4a3426",
@@ -269,23 +270,36 @@ export function createTalkingHead(container, options = {}) {
   const cavityFill = el("rect", { x: 120, y: 240, width: 160, height: 160,
     fill: COLOURS.cavity }, cavityInner);
   const tongue = el("ellipse", { cx: 200, rx: 32, ry: 9, fill: COLOURS.tongue }, cavityInner);
+  // Teeth are one white row each with faint separators: separate blocks with dark gaps read
+  // as a dashed line when the mouth is barely open.
   const lowerTeeth = el("g", {}, cavityInner);
-  for (let k = 0; k < 6; k++) {
-    el("rect", { x: 176 + k * 8, y: 0, width: 7.4, height: 16, rx: 2,
-      fill: COLOURS.teeth }, lowerTeeth);
-  }
+  el("path", { d: "M 176 1.5 Q 176 0 178 0 L 222 0 Q 224 0 224 1.5 L 224 16 L 176 16 Z",
+    fill: COLOURS.teeth }, lowerTeeth);
+  el("path", { d: [184, 192, 200, 208, 216].map((tx) => `M ${tx} 0.8 L ${tx} 8`).join(" "),
+    stroke: COLOURS.toothLine, "stroke-width": 0.7 }, lowerTeeth);
   // The tip rests behind the lower teeth and shows when raised towards the alveolar ridge.
   const tongueTip = el("ellipse", { cx: 200, rx: 13, ry: 7, fill: COLOURS.tongueTip },
     cavityInner);
   el("rect", { x: 150, y: GUM_LINE - 14, width: 100, height: 15, fill: COLOURS.gum,
     "data-part": "gums" }, cavityInner);
   const upperTeethWidths = [7, 8, 9, 11, 11, 9, 8, 7];
-  let x = 200 - upperTeethWidths.reduce((a, b) => a + b, 0) / 2;
-  for (const w of upperTeethWidths) {
-    el("rect", { x: x + 0.3, y: GUM_LINE - 2, width: w - 0.6, height: UPPER_TEETH_EDGE - GUM_LINE + 2,
-      rx: 2, fill: COLOURS.teeth }, cavityInner);
+  const teethLeft = 200 - upperTeethWidths.reduce((a, b) => a + b, 0) / 2;
+  const teethRight = 400 - teethLeft;
+  const edge = UPPER_TEETH_EDGE;
+  el("path", {
+    d: `M ${teethLeft} ${GUM_LINE - 2} L ${teethRight} ${GUM_LINE - 2} L ${teethRight} ${edge - 2} ` +
+      `Q ${teethRight} ${edge} ${teethRight - 3} ${edge} L ${teethLeft + 3} ${edge} ` +
+      `Q ${teethLeft} ${edge} ${teethLeft} ${edge - 2} Z`,
+    fill: COLOURS.teeth,
+  }, cavityInner);
+  const separators = [];
+  let x = teethLeft;
+  for (const w of upperTeethWidths.slice(0, -1)) {
     x += w;
+    separators.push(`M ${x} ${GUM_LINE} L ${x} ${edge - 0.8}`);
   }
+  el("path", { d: separators.join(" "), stroke: COLOURS.toothLine, "stroke-width": 0.7 },
+    cavityInner);
   const cavityOutline = el("path", { fill: "none", stroke: "#7a2f33", "stroke-width": 1.2 }, svg);
   const chinCrease = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 2,
     "stroke-linecap": "round" }, svg);
