@@ -8,9 +8,10 @@ Segment i has, for each parameter p, a target ``T[i, p]`` and a dominance functi
 where tau_i is the segment's centre; the trajectory is ``z_p(t) = sum_i D_ip T_ip / sum_i D_ip``.
 
 Arrays are laid out (parameters, frames, segments) so that the sums over segments run along
-contiguous memory. The rate term is computed as ``exp(c * log|tau| + log rate)`` and dominances
-stay in the log domain until they are divided by the dominance of each frame's nearest segment:
-the ratio is unchanged, and frames far from every centre no longer underflow to 0/0.
+contiguous memory, and the rate term is computed as ``exp(c * log|tau| + log rate)``. For
+training, dominances stay in the log domain until they are divided by the dominance of each
+frame's nearest segment: the ratio is unchanged, and frames far from every centre no longer
+underflow to 0/0 (trajectory() does this only for the frames that need it).
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import numpy as np
 # |t - tau| is floored here before its log so that the frame at a centre gives |tau|**c = 0
 # without a log(0) warning; (1e-12 s) ** 0.5 = 1e-6, far below any rate's scale.
 _TINY = 1e-12
+# Below this sum of dominances a frame is recomputed with normalised dominances.
+_UNDERFLOW = 1e-250
 
 
 @dataclass(frozen=True)
@@ -103,5 +106,29 @@ def blend(terms: DominanceTerms, target: np.ndarray) -> np.ndarray:
 
 
 def trajectory(times: np.ndarray, segments: Segments) -> np.ndarray:
-    """Return the blended trajectories z (n_frames, n_parameters) at the given times."""
-    return blend(dominance_terms(times, segments), segments.target).T
+    """Return the blended trajectories z (n_frames, n_parameters) at the given times.
+
+    The fast path skips the per-frame normalisation of dominance_terms() (two passes fewer over
+    the frames x segments x parameters array) and computes numerator and denominator in one
+    matrix product; frames where every dominance underflows are redone the careful way.
+    """
+    times = np.asarray(times, dtype=float)
+    if segments.centre.size == 0:
+        raise ValueError("a trajectory needs at least one segment")
+    tau = segments.centre[None, :] - times[:, None]
+    log_abs_tau = np.log(np.maximum(np.abs(tau), _TINY))
+    exponent = np.where(
+        tau >= 0, _by_parameter(np.log(segments.theta)), _by_parameter(np.log(segments.phi))
+    )
+    exponent += _by_parameter(segments.shape) * log_abs_tau
+    np.exp(exponent, out=exponent)
+    np.subtract(_by_parameter(np.log(segments.alpha)), exponent, out=exponent)
+    weights = np.exp(exponent, out=exponent)
+    target_and_one = np.ones((segments.target.shape[1], segments.target.shape[0], 2))
+    target_and_one[:, :, 0] = segments.target.T
+    both = np.matmul(weights, target_and_one)  # (P, F, 2): sum D T and sum D
+    z = both[:, :, 0] / np.maximum(both[:, :, 1], np.finfo(float).tiny)
+    underflow = np.flatnonzero((both[:, :, 1] < _UNDERFLOW).any(axis=0))
+    if underflow.size:
+        z[:, underflow] = blend(dominance_terms(times[underflow], segments), segments.target)
+    return z.T
