@@ -145,8 +145,8 @@ class MediaStore:
         source = Path(source)
         if not source.is_file():
             raise MediaError(f"{source}: no such file")
-        extension, mime = sniff(source)
         digest = sha256_of(source)
+        extension, mime, duration = _describe(digest, source)
         target = self.path_for(digest, extension)
         if not target.exists():
             target.parent.mkdir(parents=True, exist_ok=True)
@@ -154,5 +154,19 @@ class MediaStore:
             os.close(fd)
             shutil.copyfile(source, tmp)
             os.replace(tmp, target)
-        return StoredFile(digest, extension, mime, target.stat().st_size, target,
-                          probe_duration(target))
+        return StoredFile(digest, extension, mime, target.stat().st_size, target, duration)
+
+
+_DESCRIPTIONS: dict[str, tuple[str, str, float | None]] = {}
+
+
+def _describe(digest: str, path: Path) -> tuple[str, str, float | None]:
+    """Return (extension, MIME type, duration) of a file, probed once per content hash.
+
+    Probing runs ffmpeg twice; the same content always gives the same answer, so a process
+    that imports the same media again (re-imports, test suites) does not pay for it again.
+    """
+    if digest not in _DESCRIPTIONS:
+        extension, mime = sniff(path)
+        _DESCRIPTIONS[digest] = (extension, mime, probe_duration(path))
+    return _DESCRIPTIONS[digest]

@@ -51,7 +51,9 @@ function showSaveState({ pending, offline, error }) {
   saveStatus.classList.toggle("pending", pending > 0);
   saveStatus.dataset.pending = String(pending);
   if (error) saveStatus.textContent = t("status.error", { message: error });
-  else if (offline) saveStatus.textContent = t("status.offline");
+  else if (offline) {
+    saveStatus.textContent = `${t("status.offline")} ${pending > 0 ? t("status.pending", { n: pending }) : ""}`;
+  }
   else if (pending > 0) saveStatus.textContent = t("status.pending", { n: pending });
   else saveStatus.textContent = t("status.saved");
 }

@@ -1,0 +1,245 @@
+"""Shared fixtures: the app on a real database (SQLite always, PostgreSQL when configured),
+the tutor study with real (short) media, and participant actions.
+
+Every test that uses ``app`` runs once per database backend. PostgreSQL comes from
+``TEST_DATABASE_URL`` (``.ci/run`` sets it); in CI a missing PostgreSQL is an error, not a skip.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import pytest
+import sqlalchemy as sa
+from flask import Flask
+from flask.testing import FlaskClient
+
+matplotlib.use("Agg")
+
+ROOT = Path(__file__).resolve().parent.parent
+TUTOR_DEFINITION = ROOT / "examples" / "tutor" / "experiment.yaml"
+PG_SCHEMA = "avlab_test"
+
+
+def _backends() -> list[str]:
+    if os.environ.get("TEST_DATABASE_URL"):
+        return ["sqlite", "postgresql"]
+    if os.environ.get("CI"):
+        raise RuntimeError("CI must set TEST_DATABASE_URL (PostgreSQL) for the test suite")
+    return ["sqlite"]
+
+
+def _pg_url() -> str:
+    url = os.environ["TEST_DATABASE_URL"]
+    url = url.replace("postgresql://", "postgresql+psycopg://", 1) if url.startswith(
+        "postgresql://") else url
+    joiner = "&" if "?" in url else "?"
+    # Everything the tests make lives in their own schema of the test database.
+    return f"{url}{joiner}options=-csearch_path%3D{PG_SCHEMA}"
+
+
+def _migrate(url: str, instance: Path) -> None:
+    from app import create_app
+    from app.cli import upgrade_database
+
+    app = create_app({"TESTING": True, "SECRET_KEY": "x", "SQLALCHEMY_DATABASE_URI": url,
+                      "MEDIA_FOLDER": str(instance / "media")})
+    with app.app_context():
+        upgrade_database()
+        from app.extensions import db
+
+        db.engine.dispose()
+
+
+@pytest.fixture(scope="session", params=_backends())
+def database_template(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+                      ) -> dict[str, Any]:
+    """A migrated database per backend: an SQLite file to copy, or the PostgreSQL schema."""
+    instance = tmp_path_factory.mktemp("template")
+    if request.param == "sqlite":
+        path = instance / "template.sqlite3"
+        _migrate(f"sqlite:///{path}", instance)
+        return {"backend": "sqlite", "path": path}
+    engine = sa.create_engine(os.environ["TEST_DATABASE_URL"].replace(
+        "postgresql://", "postgresql+psycopg://", 1))
+    with engine.begin() as conn:
+        conn.execute(sa.text(f"DROP SCHEMA IF EXISTS {PG_SCHEMA} CASCADE"))
+        conn.execute(sa.text(f"CREATE SCHEMA {PG_SCHEMA}"))
+    engine.dispose()
+    _migrate(_pg_url(), instance)
+    return {"backend": "postgresql", "url": _pg_url()}
+
+
+def database_url_for(template: dict[str, Any], tmp_path: Path) -> str:
+    """Return a fresh, migrated, empty database URL for one test."""
+    if template["backend"] == "sqlite":
+        path = tmp_path / "avlab.sqlite3"
+        shutil.copyfile(template["path"], path)
+        return f"sqlite:///{path}"
+    engine = sa.create_engine(template["url"])
+    with engine.begin() as conn:
+        tables = conn.execute(sa.text(
+            "SELECT tablename FROM pg_tables WHERE schemaname = :s AND tablename != "
+            "'alembic_version'"), {"s": PG_SCHEMA}).scalars().all()
+        if tables:
+            conn.execute(sa.text("TRUNCATE " + ", ".join(f'"{t}"' for t in tables)
+                                 + " RESTART IDENTITY CASCADE"))
+    engine.dispose()
+    return template["url"]
+
+
+@pytest.fixture
+def app(database_template: dict[str, Any], tmp_path: Path) -> Iterator[Flask]:
+    """The app on a fresh database of the current backend, media in a temporary folder."""
+    from app import create_app
+    from app.extensions import db
+
+    url = database_url_for(database_template, tmp_path)
+    app = create_app({"TESTING": True, "SECRET_KEY": "test-secret", "RATELIMIT_ENABLED": False,
+                      "SQLALCHEMY_DATABASE_URI": url, "MEDIA_FOLDER": str(tmp_path / "media")})
+    with app.app_context():
+        yield app
+        db.session.remove()
+        db.engine.dispose()
+
+
+@pytest.fixture
+def client(app: Flask) -> FlaskClient:
+    """A test client of the app."""
+    return app.test_client()
+
+
+@pytest.fixture(scope="session")
+def tutor_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tutor definition beside short, real placeholder clips (made once per run)."""
+    from app.definition import load_definition
+    from app.demo import make_placeholder_media
+
+    folder = tmp_path_factory.mktemp("tutor")
+    shutil.copy(TUTOR_DEFINITION, folder / "experiment.yaml")
+    definition = load_definition(TUTOR_DEFINITION.read_text(encoding="utf-8"))
+    make_placeholder_media(definition, folder, context_seconds=0.2, target_seconds=0.4)
+    return folder
+
+
+@pytest.fixture
+def owner(app: Flask) -> Any:
+    """An experimenter account."""
+    from app.extensions import db
+    from app.services.accounts import create_user
+
+    return create_user(db.session, "experimenter", "correct horse battery")
+
+
+@pytest.fixture
+def tutor(app: Flask, tutor_dir: Path, owner: Any) -> Any:
+    """The tutor study imported with its media."""
+    from app.extensions import db
+    from app.media import MediaStore
+    from app.services.experiments import import_experiment
+
+    store = MediaStore(Path(app.config["MEDIA_FOLDER"]))
+    return import_experiment(db.session, tutor_dir / "experiment.yaml", owner=owner,
+                             store=store).experiment
+
+
+DEMOGRAPHICS = {"age": "27", "gender": "female", "native_language": "svenska"}
+
+
+@dataclass
+class ParticipantActions:
+    """What a participant does, through the real HTTP routes of the test client."""
+
+    client: FlaskClient
+
+    def new(self, experiment: Any) -> str:
+        """Create a participant with a personal link; return the token."""
+        from app.extensions import db
+        from app.services.participants import create_participants
+
+        return create_participants(db.session, experiment, 1)[0].token
+
+    def consent_and_start(self, token: str, demographics: dict[str, str] | None = None) -> None:
+        """Accept the consent and answer the demographic questions."""
+        page = self.client.get(f"/p/{token}")
+        assert page.status_code == 200
+        csrf = _csrf_of(page.get_data(as_text=True))
+        assert self.client.post(f"/p/{token}/consent", data={"csrf_token": csrf}
+                                ).status_code == 303
+        page = self.client.get(f"/p/{token}")
+        response = self.client.post(f"/p/{token}/start", data={
+            "csrf_token": _csrf_of(page.get_data(as_text=True)),
+            **(DEMOGRAPHICS if demographics is None else demographics)})
+        assert response.status_code == 303, response.get_data(as_text=True)
+
+    def started(self, experiment: Any) -> str:
+        """Return the token of a participant whose session has started."""
+        token = self.new(experiment)
+        self.consent_and_start(token)
+        return token
+
+    def session(self, token: str) -> dict[str, Any]:
+        """GET the runner document."""
+        response = self.client.get("/api/session", headers={"X-Avlab-Token": token})
+        assert response.status_code == 200, response.get_json()
+        return response.get_json()
+
+    def answer(self, token: str, seq: int, response: Any, *, key: str | None = None,
+               **fields: Any) -> Any:
+        """POST one answer; return the test client's response."""
+        body = {"idempotency_key": key or f"key-{token[:8]}-{seq:04d}", "seq": seq,
+                "response": response, "rt_ms": 812.5, "replays": 0,
+                "presented_at": "2026-12-11T10:00:00.000Z",
+                "answered_at": "2026-12-11T10:00:02.000Z",
+                "playback": {"onset_lag_ms": 12.0, "played_to_end": True, "stalls": 0,
+                             "autoplay_blocked": False}, **fields}
+        return self.client.post("/api/answers", json=body, headers={"X-Avlab-Token": token})
+
+    def complete(self, token: str, choose: Any = None) -> dict[str, Any]:
+        """Answer every item of the session with a valid response; return the last reply."""
+        doc = self.session(token)
+        last: dict[str, Any] = {}
+        for item in doc["items"]:
+            if item["answered"]:
+                continue
+            reply = self.answer(token, item["seq"], valid_response(doc, item, choose))
+            assert reply.status_code == 201, reply.get_json()
+            last = reply.get_json()
+        return last
+
+
+def valid_response(doc: dict[str, Any], item: dict[str, Any], choose: Any = None) -> Any:
+    """Return a response that fits the item (the first choice, A, yes, some text).
+
+    ``choose(doc, item)`` may override it; returning None keeps the default.
+    """
+    if choose is not None and (chosen := choose(doc, item)) is not None:
+        return chosen
+    if item["kind"] == "forced_choice":
+        block = next(b for b in doc["blocks"] if b["id"] == item["block"])
+        return block["choices"][0]["id"]
+    if item["kind"] == "pairwise":
+        return "A"
+    question = item["question"]
+    return {"yes_no": "yes", "text": "bra test", "scale": 3, "number": 5,
+            "choice": (question["options"] or [{"id": "x"}])[0]["id"]}[question["type"]]
+
+
+def _csrf_of(html: str) -> str:
+    import re
+
+    match = re.search(r'name="csrf_token" value="([^"]+)"', html)
+    assert match, "no CSRF token in the page"
+    return match.group(1)
+
+
+@pytest.fixture
+def participants(client: FlaskClient) -> ParticipantActions:
+    """Participant actions over the test client."""
+    return ParticipantActions(client)

@@ -1,0 +1,129 @@
+"""End-to-end fixtures: `avlab serve` in a subprocess on a real database, headless Chromium."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+from playwright.sync_api import Browser, Page, sync_playwright
+
+from conftest import ROOT, database_url_for
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+ARTIFACTS = ROOT / "test-artifacts"
+
+
+def free_port() -> int:
+    """Return a TCP port that is free on the loopback interface."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="session")
+def browser() -> Iterator[Browser]:
+    """Headless Chromium (Debian's), driven by Playwright."""
+    if not Path(CHROMIUM).exists():
+        raise RuntimeError(f"{CHROMIUM} is missing: apt-get install chromium (.ci/run does)")
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@dataclass
+class LiveServer:
+    """A running `avlab serve` with the tutor study imported."""
+
+    url: str
+    database_url: str
+    media_folder: Path
+    tokens: list[str]
+
+    def app(self) -> Any:
+        """Return an app object on the server's database (for checks from the test)."""
+        from app import create_app
+
+        return create_app({"TESTING": True, "SECRET_KEY": "e2e",
+                           "SQLALCHEMY_DATABASE_URI": self.database_url,
+                           "MEDIA_FOLDER": str(self.media_folder)})
+
+
+@pytest.fixture
+def live_server(database_template: dict[str, Any], tmp_path: Path, tutor_dir: Path
+                ) -> Iterator[LiveServer]:
+    """Import the tutor study with 3 participants, then serve it with waitress."""
+    from app.extensions import db
+    from app.media import MediaStore
+    from app.services.accounts import create_user
+    from app.services.experiments import import_experiment
+    from app.services.participants import create_participants
+
+    database_url = database_url_for(database_template, tmp_path)
+    instance = tmp_path / "instance"
+    media = instance / "media"
+    server = LiveServer("", database_url, media, [])
+    app = server.app()
+    with app.app_context():
+        owner = create_user(db.session, "e2e", "e2e-password")
+        experiment = import_experiment(db.session, tutor_dir / "experiment.yaml", owner=owner,
+                                       store=MediaStore(media)).experiment
+        server.tokens = [p.token for p in create_participants(db.session, experiment, 3)]
+        db.session.remove()
+        db.engine.dispose()
+    port = free_port()
+    env = {**os.environ, "AVLAB_INSTANCE_PATH": str(instance), "DATABASE_URL": database_url,
+           "SECRET_KEY": "e2e-secret"}
+    log = open(tmp_path / "server.log", "w")
+    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--host", "127.0.0.1",
+                             "--port", str(port)], env=env, stdout=log, stderr=log, cwd=ROOT)
+    server.url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 30
+    while True:
+        try:
+            with urllib.request.urlopen(f"{server.url}/healthz", timeout=1) as r:
+                if r.status == 200:
+                    break
+        except OSError:
+            if proc.poll() is not None or time.monotonic() > deadline:
+                log.close()
+                raise RuntimeError("avlab serve did not start:\n"
+                                   + (tmp_path / "server.log").read_text()) from None
+            time.sleep(0.2)
+    yield server
+    proc.terminate()
+    proc.wait(timeout=10)
+    log.close()
+
+
+@pytest.fixture
+def page(browser: Browser) -> Iterator[Page]:
+    """A fresh browser context and page; console errors fail the test."""
+    context = browser.new_context(viewport={"width": 1000, "height": 820}, locale="sv-SE")
+    page = context.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.set_default_timeout(20_000)
+    yield page
+    context.close()
+    assert not errors, f"errors in the page: {errors}"
+
+
+def screenshot(page: Page, name: str) -> Path:
+    """Save a screenshot under test-artifacts/screenshots/ (for people to look at)."""
+    folder = ARTIFACTS / "screenshots"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}.png"
+    page.screenshot(path=str(path), full_page=True)
+    return path

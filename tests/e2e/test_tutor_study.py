@@ -1,0 +1,252 @@
+"""A participant does the whole tutor study in headless Chromium against `avlab serve`.
+
+Once by clicking (with a reload in the middle of Test 1 and a network drop whose answers are
+queued in the browser and delivered afterwards), once by keyboard only. The export afterwards
+must hold exactly 48 + 3 + 2 rows for that participant, with sensible response times and
+playback logs.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+import sqlalchemy as sa
+from playwright.sync_api import Page
+
+from e2e.conftest import LiveServer, screenshot
+
+pytestmark = pytest.mark.e2e
+
+N_CHOICES = 4
+
+
+def stored_answers(server: LiveServer) -> int:
+    """Count the answers the server has stored (read straight from its database)."""
+    from app.extensions import db
+    from app.models import Answer
+
+    app = server.app()
+    with app.app_context():
+        n = db.session.scalar(sa.select(sa.func.count()).select_from(Answer))
+        db.session.remove()
+        db.engine.dispose()
+    return int(n or 0)
+
+
+def consent_and_demographics(page: Page, url: str, *, keyboard: bool, shots: bool) -> None:
+    """Open the link, accept the consent, answer the demographic questions."""
+    page.goto(url)
+    assert "Innan du börjar" in page.inner_text("main")
+    if shots:
+        screenshot(page, "01-consent")
+    if keyboard:
+        page.focus("#consent-accept")
+        page.keyboard.press("Enter")
+    else:
+        page.click("#consent-accept")
+    page.wait_for_selector("#demographics")
+    if shots:
+        screenshot(page, "02-demographics")
+    if keyboard:
+        page.focus("input[name=age]")
+        page.keyboard.type("28")
+        page.focus("input[name=gender][value=male]")
+        page.keyboard.press("Space")
+        page.focus("input[name=native_language]")
+        page.keyboard.type("svenska")
+        page.keyboard.press("Enter")
+    else:
+        page.fill("input[name=age]", "27")
+        page.check("input[name=gender][value=female]")
+        page.fill("input[name=native_language]", "svenska")
+        page.click("#demographics-submit")
+    page.wait_for_selector("#start")
+
+
+def press_start(page: Page, *, keyboard: bool) -> None:
+    """Press the start button (the gesture that unlocks sound)."""
+    if keyboard:
+        page.focus("#start")
+        page.keyboard.press("Enter")
+    else:
+        page.click("#start")
+
+
+def phase(page: Page) -> str:
+    return page.get_attribute("body", "data-phase") or ""
+
+
+def wait_phase_change(page: Page, old_phase: str, old_seq: str) -> None:
+    page.wait_for_function(
+        "([p, s]) => document.body.dataset.phase !== p || document.body.dataset.seq !== s",
+        arg=[old_phase, old_seq])
+
+
+def step(page: Page, *, keyboard: bool, shots: set[str]) -> str:
+    """Do whatever the page asks next (begin a block, answer a trial); return the phase."""
+    page.wait_for_function("['intro', 'trial', 'questions', 'complete', 'finishing']"
+                           ".includes(document.body.dataset.phase)")
+    current = phase(page)
+    seq = page.get_attribute("body", "data-seq") or ""
+    if current == "intro":
+        if "intro" not in shots:
+            shots.add("intro")
+            screenshot(page, "04-instructions")
+        if keyboard:
+            page.focus("#begin")
+            page.keyboard.press("Enter")
+        else:
+            page.click("#begin")
+    elif current == "trial":
+        kind = "pairwise" if page.query_selector(".trial.pairwise") else "forced_choice"
+        page.wait_for_selector("button.choice:not([disabled])", timeout=30_000)
+        if kind not in shots:
+            shots.add(kind)
+            screenshot(page, f"05-{kind}")
+        n = N_CHOICES if kind == "forced_choice" else 2
+        index = int(seq) % n
+        if keyboard:
+            page.keyboard.press(str(index + 1))
+        else:
+            page.locator("button.choice").nth(index).click()
+    elif current == "questions":
+        if "questions" not in shots:
+            shots.add("questions")
+            screenshot(page, "06-questionnaire")
+        if keyboard:
+            page.focus("input[name=q-would_use][value=yes]")
+            page.keyboard.press("Space")
+            page.focus("textarea[name=q-comments]")
+            page.keyboard.type("Läraren var tydlig.")
+            page.focus("#questions-submit")
+            page.keyboard.press("Enter")
+        else:
+            page.check("input[name=q-would_use][value=no]")
+            page.fill("textarea[name=q-comments]", "Intressant test.")
+            page.click("#questions-submit")
+    else:
+        return current
+    wait_phase_change(page, current, seq)
+    return phase(page)
+
+
+def progress_text(page: Page) -> str:
+    return page.inner_text("#progress")
+
+
+def run_to_end(page: Page, *, keyboard: bool, shots: set[str]) -> None:
+    """Step until the completion page shows."""
+    for _ in range(200):
+        if step(page, keyboard=keyboard, shots=shots) == "complete":
+            return
+        if phase(page) == "finishing":
+            page.wait_for_selector("#complete", timeout=30_000)
+            return
+    raise AssertionError("the study did not end")
+
+
+def export_rows(server: LiveServer, out: Path) -> list[dict[str, str]]:
+    """Export through the real code path and read answers.csv back."""
+    from app.export import write_export
+    from app.extensions import db
+    from app.models import Experiment
+
+    app = server.app()
+    with app.app_context():
+        experiment = db.session.scalar(sa.select(Experiment))
+        write_export(db.session, experiment, out)
+        db.session.remove()
+        db.engine.dispose()
+    with open(out / "answers.csv", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def check_participant_rows(rows: list[dict[str, str]], participant: str) -> None:
+    """Exactly 48 + 3 + 2 rows, complete and sensible, for this participant."""
+    mine = [r for r in rows if r["participant"] == participant]
+    blocks = [r["block"] for r in mine]
+    assert blocks.count("identification") == 48
+    assert blocks.count("preference") == 3
+    assert blocks.count("exit") == 2
+    assert len(mine) == 53
+    ident = [r for r in mine if r["block"] == "identification"]
+    assert sorted(int(r["position"]) for r in ident) == list(range(48))
+    assert len({r["trial"] for r in ident}) == 48
+    for r in ident + [r for r in mine if r["block"] == "preference"]:
+        rt = float(r["rt_ms"])
+        assert 0 < rt < 60_000, r
+        assert r["played_to_end"] == "true", r
+        assert r["onset_lag_ms"] != "" and float(r["onset_lag_ms"]) < 2000, r
+        assert r["excluded"] == ""
+        assert r["answered_at"] >= r["presented_at"]
+    for r in (r for r in mine if r["block"] == "preference"):
+        assert r["chosen"] == r["response"] and r["chosen_condition"] in ("bimodal", "unimodal")
+        assert r["first"] in (f"{r['pair']}_bimodal", f"{r['pair']}_unimodal")
+
+
+def test_click_through_with_reload_and_network_drop(live_server: LiveServer, page: Page,
+                                                    tmp_path: Path):
+    url = f"{live_server.url}/p/{live_server.tokens[0]}"
+    shots: set[str] = set()
+    consent_and_demographics(page, url, keyboard=False, shots=True)
+    screenshot(page, "03-start")
+    press_start(page, keyboard=False)
+    # Practice trial and ten test trials, then a reload in the middle of Test 1.
+    while not progress_text(page).startswith("Fråga 11 "):
+        step(page, keyboard=False, shots=shots)
+    page.wait_for_function("document.getElementById('save-status').dataset.pending === '0'")
+    assert stored_answers(live_server) == 11
+    page.reload()
+    page.wait_for_selector("#start")
+    assert "Välkommen tillbaka" in page.inner_text("main")
+    press_start(page, keyboard=False)
+    page.wait_for_selector("button.choice:not([disabled])", timeout=30_000)
+    assert progress_text(page) == "Fråga 11 av 48", "resumed at the first unanswered trial"
+
+    # The network drops: three answers are queued in the browser, shown as pending.
+    page.context.set_offline(True)
+    for _ in range(3):
+        step(page, keyboard=False, shots=shots)
+    page.wait_for_function("document.getElementById('save-status').dataset.pending === '3'")
+    page.wait_for_selector("#save-status.offline")
+    screenshot(page, "07-offline")
+    assert stored_answers(live_server) == 11
+    page.context.set_offline(False)
+    page.wait_for_function("document.getElementById('save-status').dataset.pending === '0'",
+                           timeout=30_000)
+    assert stored_answers(live_server) == 14
+
+    run_to_end(page, keyboard=False, shots=shots)
+    assert page.inner_text("#completion-code") == "LINKOPING-2026"
+    screenshot(page, "08-complete")
+    assert shots >= {"intro", "forced_choice", "pairwise", "questions"}
+    assert stored_answers(live_server) == 1 + 48 + 3 + 2
+
+    rows = export_rows(live_server, tmp_path / "export")
+    check_participant_rows(rows, "P0001")
+    comments = [r for r in rows if r["trial"] == "comments"]
+    assert comments[0]["response"] == "Intressant test."
+
+    # The completed link cannot be done again.
+    page.goto(url)
+    assert page.query_selector("#complete") is not None
+    assert "kan inte göras igen" in page.inner_text("main")
+
+
+def test_keyboard_only(live_server: LiveServer, page: Page, tmp_path: Path):
+    url = f"{live_server.url}/p/{live_server.tokens[1]}"
+    consent_and_demographics(page, url, keyboard=True, shots=False)
+    press_start(page, keyboard=True)
+    run_to_end(page, keyboard=True, shots={"intro", "forced_choice", "pairwise", "questions"})
+    rows = export_rows(live_server, tmp_path / "export")
+    check_participant_rows(rows, "P0002")
+    mine = [r for r in rows if r["participant"] == "P0002"]
+    assert [r["response"] for r in mine if r["trial"] == "would_use"] == ["yes"]
+    # Key n chose the n-th button: the responses follow the keys pressed.
+    ident = sorted((r for r in mine if r["block"] == "identification"),
+                   key=lambda r: int(r["position"]))
+    labels = ["angry", "neutral", "happy", "sad"]
+    assert {r["response"] for r in ident} <= set(labels)
+    assert len({r["response"] for r in ident}) == 4
