@@ -19,20 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from synthesis.fap import FAP_NAMES
 from synthesis.visemes import VISEMES
 
-ARTICULATORY_FAPS: tuple[str, ...] = (
-    "open_jaw",
-    "lower_t_midlip",
-    "raise_b_midlip",
-    "stretch_l_cornerlip",
-    "stretch_r_cornerlip",
-    "raise_l_cornerlip",
-    "raise_r_cornerlip",
-    "push_b_lip",
-    "push_t_lip",
-    "raise_tongue_tip",
-)
+# The FAPs of the jaw, lips and tongue: the first ten of FAP_NAMES.
+ARTICULATORY_FAPS: tuple[str, ...] = FAP_NAMES[: FAP_NAMES.index("raise_tongue_tip") + 1]
 
 # jaw, upper lip down, lower lip up, stretch (both corners), corner raise (both), push lower,
 # push upper, tongue tip up.

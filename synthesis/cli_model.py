@@ -6,7 +6,6 @@ Plain click commands; the lead registers ``simulate_corpus`` and ``train_model_c
 
 from __future__ import annotations
 
-import json
 import tempfile
 from dataclasses import replace
 from pathlib import Path
@@ -171,6 +170,7 @@ def ship_models(out_dir: Path, sentences: int, report_file: Path | None) -> None
                 },
             )
             figures[emotion] = recovery(model, np.random.default_rng(SHIPPED_SEED + 1))
+            figures[emotion]["training"] = model.info
             kept = ("rmse_over_range", "target_abs_error_median", "target_abs_error_p90")
             recovered = {k: figures[emotion][k] for k in kept}
             model = replace(model, info={**model.info, "recovery_on_fresh_sentences": recovered})
@@ -181,7 +181,65 @@ def ship_models(out_dir: Path, sentences: int, report_file: Path | None) -> None
                 f"{report.seconds:.1f} s; worst RMSE/range on fresh sentences {worst:.3f}"
             )
     if report_file is not None:
-        report_file.write_text(json.dumps(figures, indent=1) + "\n")
+        report_file.write_text(recovery_markdown(figures))
+
+
+def recovery_markdown(figures: dict[str, dict]) -> str:
+    """Return the shipped models' training and recovery figures as a Markdown report."""
+    lines = [
+        "# Shipped models: training and recovery figures",
+        "",
+        "Written by `python -m synthesis.cli_model ship-models --report ...`. Each model was",
+        "trained on a SIMULATED corpus (synthesis.simulator; Qualisys TSV + TextGrid files written",
+        "and read back; training stopped on the test sentences) and compared with the",
+        "simulator's known model on 20 fresh sentences. RMSE/range: RMSE between the trained and",
+        "the true noise-free tracks divided by the true track's range, for FAPs whose range",
+        "exceeds 20 FAP units; static: RMSE of the remaining (expression) FAPs, FAP units.",
+        "",
+        "| emotion | train / test | components | iterations (best) | train s"
+        " | test RMSE vs measured, median | RMSE/range median | RMSE/range max"
+        " | static RMSE max | target error median / p90 |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for emotion, f in figures.items():
+        info, ratio = f["training"], f["rmse_over_range"]
+        static = [v for k, v in f["rmse"].items() if k not in ratio]
+        measured = sorted(info["test_rmse_fap_units"].values())
+        lines.append(
+            f"| {emotion} | {info['n_train']} / {info['n_test']} | {info['n_components']}"
+            f" | {info['iterations']} ({info['best_iteration']}) | {info['train_seconds']}"
+            f" | {measured[len(measured) // 2]:.1f}"
+            f" | {np.median(list(ratio.values())):.4f} | {max(ratio.values()):.4f}"
+            f" ({max(ratio, key=ratio.get)}) | {max(static):.2f}"
+            f" | {f['target_abs_error_median']} / {f['target_abs_error_p90']} |"
+        )
+    for emotion, f in figures.items():
+        lines += [
+            "",
+            f"## {emotion}",
+            "",
+            "RMSE/range per moving FAP: "
+            + ", ".join(f"{k} {v:.3f}" for k, v in f["rmse_over_range"].items()),
+        ]
+        lines += [
+            "",
+            "Dominance of the first component, recovered / true (alpha relative to the"
+            " geometric mean of these visemes):",
+            "",
+            "| viseme | alpha | theta | phi | c |",
+            "|---|---|---|---|---|",
+        ]
+        for viseme, d in f["dominance_first_component"].items():
+            cells = [f"{d[k][0]:g} / {d[k][1]:g}" for k in ("alpha_relative", "theta", "phi", "c")]
+            lines.append(f"| {viseme} | " + " | ".join(cells) + " |")
+        lines += ["", "Targets in FAP units, recovered / true:", ""]
+        names = list(next(iter(f["targets"].values())))
+        lines += ["| viseme | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
+        for viseme, row in f["targets"].items():
+            lines.append(
+                f"| {viseme} | " + " | ".join(f"{a:g} / {b:g}" for a, b in row.values()) + " |"
+            )
+    return "\n".join(lines) + "\n"
 
 
 @click.group()

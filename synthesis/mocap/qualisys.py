@@ -10,11 +10,14 @@ time, older ones write only the X Y Z triples. Both are read. Lost markers are e
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
 
 from synthesis.mocap.markers import MarkerData
+
+_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|[-+]?nan|NaN")
 
 
 def read_tsv(path: str | Path) -> MarkerData:
@@ -24,7 +27,9 @@ def read_tsv(path: str | Path) -> MarkerData:
     row = 0
     while row < len(lines):
         fields = lines[row].rstrip("\r\n").split("\t")
-        if fields[0] == "Frame" or _is_number(fields[0]):
+        # Data start at the column row or the first row of numbers (an empty first cell is a
+        # lost marker in old exports).
+        if fields[0] in ("Frame", "") or _is_number(fields[0]):
             break
         header[fields[0].upper()] = fields[1:]
         row += 1
@@ -76,8 +81,4 @@ def write_tsv(data: MarkerData, path: str | Path, *, description: str = "--") ->
 
 
 def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
+    return _NUMBER.fullmatch(text.strip()) is not None
