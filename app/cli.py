@@ -222,10 +222,13 @@ def serve_app(app: Flask, host: str, port: int, threads: int = 8) -> None:
 @click.option("--host", default="127.0.0.1", show_default=True)
 @click.option("--port", default=5000, show_default=True, type=int)
 @click.option("--participants", default=5, show_default=True, type=click.IntRange(1, 1000))
+@click.option("--placeholders", is_flag=True,
+              help="Use placeholder video clips instead of the talking-head stimuli.")
 @click.option("--no-serve", is_flag=True, help="Set everything up, print the links, exit.")
-def demo(host: str, port: int, participants: int, no_serve: bool) -> None:
+def demo(host: str, port: int, participants: int, placeholders: bool, no_serve: bool) -> None:
     """Fresh demo database, the tutor study imported with its media, links printed, served."""
-    from app.demo import make_placeholder_media
+    from app.definition import load_definition
+    from app.demo import make_placeholder_media, with_placeholder_media
     from app.services.accounts import create_user as make_user
     from app.services.experiments import import_experiment as do_import
     from app.services.participants import create_participants, create_recruitment_link
@@ -237,19 +240,25 @@ def demo(host: str, port: int, participants: int, no_serve: bool) -> None:
     demo_dir.mkdir(parents=True)
     app = create_app({"SQLALCHEMY_DATABASE_URI": f"sqlite:///{demo_dir / 'avlab-demo.sqlite3'}",
                       "MEDIA_FOLDER": str(demo_dir / "media")})
-    media_dir = demo_dir / "tutor"
-    shutil.copytree(DEMO_DEFINITION.parent, media_dir, ignore=shutil.ignore_patterns("media"))
-    from app.definition import load_definition
+    study_dir = demo_dir / "tutor"
+    study_dir.mkdir()
+    text = DEMO_DEFINITION.read_text(encoding="utf-8")
+    if placeholders:
+        text = with_placeholder_media(text)
+        click.echo("making placeholder clips...")
+        made = make_placeholder_media(load_definition(text), study_dir)
+    else:
+        from synthesis.tutor import generate_tutor
 
-    definition = load_definition((media_dir / "experiment.yaml").read_text(encoding="utf-8"))
-    click.echo("making the demo media (placeholder clips)...")
-    made = make_placeholder_media(definition, media_dir)
-    click.echo(f"  {len(made)} clips")
+        click.echo("making the talking-head stimuli (eSpeak NG voices, articulatory models)...")
+        made = generate_tutor(study_dir / "media")
+    click.echo(f"  {len(made)} files")
+    (study_dir / "experiment.yaml").write_text(text, encoding="utf-8")
     base = f"http://{host}:{port}"
     with app.app_context():
         upgrade_database()
         owner = make_user(db.session, "demo", "demo-password")
-        result = do_import(db.session, media_dir / "experiment.yaml", owner=owner,
+        result = do_import(db.session, study_dir / "experiment.yaml", owner=owner,
                            store=MediaStore(Path(app.config["MEDIA_FOLDER"])))
         people = create_participants(db.session, result.experiment, participants)
         link = create_recruitment_link(db.session, result.experiment)
@@ -264,20 +273,14 @@ def demo(host: str, port: int, participants: int, no_serve: bool) -> None:
         serve_app(app, host, port)
 
 
-def _register_optional_commands() -> None:
-    """Add the synthesis commands (plain click commands kept beside their code)."""
-    import importlib
+def register_synthesis_commands(group: click.Group) -> None:
+    """Add the stimulus-synthesis commands (plain click commands kept beside their code)."""
+    from synthesis import cli_model, cli_tutor
 
-    for module, names in (("synthesis.cli_model", ("simulate_corpus", "train_model")),
-                          ("synthesis.cli_tutor", ("generate_tutor", "render_video"))):
-        try:
-            mod = importlib.import_module(module)
-        except ImportError:
-            continue
-        for name in names:
-            command = getattr(mod, name, None)
-            if isinstance(command, click.Command):
-                main.add_command(command)
+    for command in (cli_model.simulate_corpus, cli_model.train_model_command,
+                    cli_model.ship_models, cli_tutor.generate_tutor, cli_tutor.render_video,
+                    cli_tutor.make_head_clip):
+        group.add_command(command)
 
 
-_register_optional_commands()
+register_synthesis_commands(main)

@@ -8,6 +8,7 @@ store, range requests, playback logging) is exercised.
 
 from __future__ import annotations
 
+import io
 import subprocess
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -15,7 +16,9 @@ from pathlib import Path
 
 import imageio_ffmpeg
 
-from app.definition import Definition
+from ruamel.yaml import YAML
+
+from app.definition import Definition, load_definition
 
 # Okabe-Ito colours, the same per emotion everywhere in avlab.
 LEVEL_COLOURS = {"neutral": "0x999999", "happy": "0xE69F00", "sad": "0x0072B2",
@@ -90,3 +93,18 @@ def make_placeholder_media(
 
     with ThreadPoolExecutor(max_workers=2) as pool:
         return list(pool.map(run, jobs))
+
+
+def with_placeholder_media(text: str) -> str:
+    """Return a definition text whose ``media`` are placeholder videos, blocks unchanged.
+
+    For running a study's design before its stimuli exist, and for browser tests that must not
+    spend minutes on real speech: each clip becomes ``{video: media/<clip id>.webm}``.
+    """
+    definition = load_definition(text)
+    yaml = YAML(typ="rt", pure=True)
+    data = yaml.load(text)
+    data["media"] = {cid: {"video": f"media/{cid}.webm"} for cid in definition.clips}
+    out = io.StringIO()
+    yaml.dump(data, out)
+    return out.getvalue()

@@ -117,13 +117,18 @@ def client(app: Flask) -> FlaskClient:
 
 @pytest.fixture(scope="session")
 def tutor_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The tutor definition beside short, real placeholder clips (made once per run)."""
+    """The tutor study's design with short, real placeholder videos (made once per run).
+
+    The blocks, trials and randomisation are the shipped definition's; only ``media`` is
+    replaced, so that a browser run of all 54 items takes about a minute, not ten.
+    """
     from app.definition import load_definition
-    from app.demo import make_placeholder_media
+    from app.demo import make_placeholder_media, with_placeholder_media
 
     folder = tmp_path_factory.mktemp("tutor")
-    shutil.copy(TUTOR_DEFINITION, folder / "experiment.yaml")
-    definition = load_definition(TUTOR_DEFINITION.read_text(encoding="utf-8"))
+    text = with_placeholder_media(TUTOR_DEFINITION.read_text(encoding="utf-8"))
+    (folder / "experiment.yaml").write_text(text, encoding="utf-8")
+    definition = load_definition(text)
     make_placeholder_media(definition, folder, context_seconds=0.2, target_seconds=0.4)
     return folder
 

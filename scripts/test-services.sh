@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Make sure what the test suite needs outside Python is there: Debian's Chromium (Playwright
+# drives it; its own browser download cannot work offline), a font for the placeholder clips,
+# and a running PostgreSQL with a `test` database. Safe to run again: it only does what is
+# missing. Needs root (or sudo) for apt-get and for starting PostgreSQL.
+set -euo pipefail
+
+as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
+
+missing=()
+[ -x /usr/bin/chromium ] || missing+=(chromium)
+[ -e /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] || missing+=(fonts-dejavu-core)
+command -v pg_ctlcluster >/dev/null 2>&1 || missing+=(postgresql)
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "installing: ${missing[*]}"
+  as_root apt-get update -qq
+  as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" >/dev/null
+fi
+
+PGHOST=${PGHOST:-127.0.0.1}
+if ! pg_isready -h "$PGHOST" -p 5432 -q; then
+  version=$(ls /etc/postgresql | sort -V | tail -1)
+  echo "starting PostgreSQL $version"
+  as_root pg_ctlcluster --skip-systemctl-redirect "$version" main start
+  for _ in $(seq 1 30); do pg_isready -h "$PGHOST" -p 5432 -q && break; sleep 1; done
+fi
+if ! psql -h "$PGHOST" -U postgres -lqt 2>/dev/null | cut -d'|' -f1 | grep -qw test; then
+  createdb -h "$PGHOST" -U postgres test 2>/dev/null || as_root -u postgres createdb test
+fi
+echo "test services ready (chromium, PostgreSQL on $PGHOST:5432, database test)"
