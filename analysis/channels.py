@@ -109,11 +109,15 @@ def sign_flip_test(
         signs = 1 - 2 * ((np.arange(2**n)[:, None] >> np.arange(n)) & 1)
         means = np.abs(signs @ x) / n
         return float(np.mean(means >= observed - tolerance)), f"exact (2^{n})"
+    # Values repeat (D takes few values per pair), so flipping the signs of the n_v copies of
+    # a value v adds v (2 k_v - n_v) with k_v ~ Binomial(n_v, 1/2): the same null
+    # distribution as flipping each sign, at a cost that does not grow with n.
+    values, copies = np.unique(x, return_counts=True)
     hits = 0
-    for start in range(0, n_resamples, 1000):
-        size = min(1000, n_resamples - start)
-        signs = rng.choice(np.array([-1.0, 1.0]), size=(size, n))
-        hits += int(np.sum(np.abs(signs @ x) / n >= observed - tolerance))
+    for start in range(0, n_resamples, 10000):
+        size = min(10000, n_resamples - start)
+        kept = rng.binomial(copies, 0.5, size=(size, len(values)))
+        hits += int(np.sum(np.abs((2 * kept - copies) @ values) / n >= observed - tolerance))
     return (1 + hits) / (n_resamples + 1), f"Monte Carlo ({n_resamples})"
 
 
@@ -122,10 +126,14 @@ def _bootstrap_mean_ci(
 ) -> tuple[float, float]:
     if len(x) < 2 or n_bootstrap == 0:
         return float("nan"), float("nan")
+    # Resampling n values with replacement draws multinomial counts of the distinct values:
+    # the same bootstrap distribution as drawing indices, at a cost independent of n.
+    values, copies = np.unique(x, return_counts=True)
     means = np.empty(n_bootstrap)
-    for start in range(0, n_bootstrap, 1000):
-        stop = min(n_bootstrap, start + 1000)
-        means[start:stop] = x[rng.integers(0, len(x), size=(stop - start, len(x)))].mean(1)
+    for start in range(0, n_bootstrap, 10000):
+        stop = min(n_bootstrap, start + 10000)
+        drawn = rng.multinomial(len(x), copies / len(x), size=stop - start)
+        means[start:stop] = drawn @ values / len(x)
     low, high = np.percentile(means, [2.5, 97.5])
     return float(low), float(high)
 
@@ -334,7 +342,10 @@ def following_gee(
         terms.insert(0, "C(ctx)")
     data = inc[[*names, "follow_visual"]].rename(columns=names)
     for col in ("a", "v", "ctx"):
-        if col in data:
+        # Keep the declared level order, so that the first level is the reference.
+        if col in data and isinstance(data[col].dtype, pd.CategoricalDtype):
+            data[col] = data[col].cat.remove_unused_categories()
+        elif col in data:
             data[col] = data[col].astype(str)
     result, note = _fit_gee(
         "follow_visual ~ " + " + ".join(terms), data, "cluster", sm.families.Binomial()

@@ -7,11 +7,13 @@ from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
-from scipy import integrate, optimize, stats
+from scipy import integrate, optimize, special, stats
 
 from analysis.coding import codes_of, count_cells
 from analysis.errors import AnalysisInputError
 from analysis.multiple import adjust_p
+
+SQRT_2PI = float(np.sqrt(2 * np.pi))
 
 
 def congruent_answers(
@@ -148,8 +150,11 @@ def mafc_dprime(p_correct: float, m: int) -> float:
         return float("inf")
 
     def proportion(d: float) -> float:
+        # special.ndtr is the normal cdf without scipy.stats' per-call overhead.
         value, _ = integrate.quad(
-            lambda x: stats.norm.pdf(x - d) * stats.norm.cdf(x) ** (m - 1), -np.inf, np.inf
+            lambda x: np.exp(-0.5 * (x - d) ** 2) / SQRT_2PI * special.ndtr(x) ** (m - 1),
+            -np.inf,
+            np.inf,
         )
         return value - p_correct
 

@@ -312,3 +312,48 @@ def test_position_rate_and_listener_sign_test(tutor_study):
     assert listeners["mean_percent"] == pytest.approx(100 * 16 / 30)
     model = preference.order_model(pw, target="bimodal")
     assert model["estimate"].notna().all()
+
+
+def test_monte_carlo_sign_flip_and_bootstrap_match_scipy():
+    rng = np.random.default_rng(0)
+    x = rng.choice(
+        [-1, -2 / 3, -1 / 3, 0, 1 / 3, 2 / 3, 1], size=40, p=[0.1, 0.1, 0.15, 0.2, 0.15, 0.15, 0.15]
+    )
+    p, method = channels.sign_flip_test(x, n_resamples=20000, rng=np.random.default_rng(1))
+    assert method == "Monte Carlo (20000)"
+    ref = stats.permutation_test(
+        (x,), np.mean, permutation_type="samples", n_resamples=20000, alternative="two-sided", rng=2
+    )
+    assert p == pytest.approx(ref.pvalue, abs=0.015)
+    score = rng.choice([-1, 0, 1], size=120)
+    inc = pd.DataFrame(
+        {
+            "participant": np.repeat(np.arange(40), 3),
+            "audio": "happy",
+            "visual": "sad",
+            "follow_visual": (score == 1).astype(int),
+            "follow_audio": (score == -1).astype(int),
+            "follow_neither": (score == 0).astype(int),
+            "score": score,
+        }
+    )
+    by_p = pd.DataFrame(
+        {
+            "audio": "happy",
+            "visual": "sad",
+            "participant": np.arange(40),
+            "n": 3,
+            "pV": 0.0,
+            "pA": 0.0,
+            "pO": 1.0,
+            "D": x,
+        }
+    )
+    row = channels.following_table(
+        inc, by_p, n_resamples=999, n_bootstrap=20000, rng=np.random.default_rng(3)
+    ).iloc[0]
+    ci = stats.bootstrap(
+        (x,), np.mean, n_resamples=20000, method="percentile", rng=4
+    ).confidence_interval
+    assert row["D_boot_low"] == pytest.approx(ci.low, abs=0.02)
+    assert row["D_boot_high"] == pytest.approx(ci.high, abs=0.02)

@@ -1,0 +1,125 @@
+"""Benchmark the analysis on a synthetic export of 1,000,000 answers.
+
+Prints (1) the confusion matrix time against a bare ``pandas.crosstab`` on the same frame
+(target: ratio <= 1.5) and (2) the time of the whole report, permutation tests and figures
+included (target: < 60 s on the 2-core machine). Run from the project root:
+
+    .venv/bin/python bench/bench_analysis.py [--answers 1000000] [--keep DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from analysis.confusion import confusion_table  # noqa: E402
+from analysis.definition import load_definition  # noqa: E402
+from analysis.io import read_export  # noqa: E402
+from analysis.report import build  # noqa: E402
+from analysis.roles import resolve_roles  # noqa: E402
+from analysis.synthetic import simulate_study  # noqa: E402
+
+DEFINITION = ROOT / "examples" / "tutor" / "experiment.yaml"
+RATIO_TARGET = 1.5
+REPORT_TARGET_S = 60.0
+
+
+def _fixture_writer():
+    # The export writer lives with the test fixture that uses it; load it by path.
+    path = ROOT / "tests" / "analysis" / "make_fixture.py"
+    spec = importlib.util.spec_from_file_location("make_fixture", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.write_export
+
+
+def best_of(repeats: int, run) -> float:
+    """Return the shortest wall time of ``repeats`` calls of ``run``."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def main() -> int:
+    """Build the export, time the confusion matrix and the report, print the figures."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--answers", type=int, default=1_000_000)
+    parser.add_argument("--keep", type=Path, help="write the export and report here")
+    parser.add_argument("--seed", type=int, default=20261211)
+    args = parser.parse_args()
+    definition = load_definition(DEFINITION)
+    per_participant = 48 + 3 + 2
+    n_participants = -(-args.answers // per_participant)
+    work = args.keep or Path(tempfile.mkdtemp(prefix="avlab-bench-"))
+    export = work / "export"
+
+    start = time.perf_counter()
+    answers, participants = simulate_study(
+        definition, n_participants=n_participants, rng=np.random.default_rng(args.seed)
+    )
+    _fixture_writer()(export, answers, participants, DEFINITION)
+    print(
+        f"synthetic export: {len(answers):,} answers, {n_participants:,} participants "
+        f"({time.perf_counter() - start:.1f} s to simulate and write)"
+    )
+
+    start = time.perf_counter()
+    study = read_export(export)
+    read_s = time.perf_counter() - start
+    print(f"read_export: {read_s:.2f} s")
+
+    fc = study.answers.loc[study.answers["kind"] == "forced_choice"]
+    labels = ["neutral", "happy", "sad", "angry"]
+    ours = best_of(5, lambda: confusion_table(fc, labels=labels))
+    bare = best_of(5, lambda: pd.crosstab([fc["audio"], fc["visual"]], fc["response"]))
+    ratio = ours / bare
+    print(
+        f"confusion matrix on {len(fc):,} answers: {ours * 1000:.1f} ms; "
+        f"bare pandas.crosstab: {bare * 1000:.1f} ms; ratio {ratio:.2f} "
+        f"(target <= {RATIO_TARGET}) {'OK' if ratio <= RATIO_TARGET else 'OVER'}"
+    )
+    ours_ctx = best_of(3, lambda: confusion_table(fc, labels=labels, context="situation"))
+    bare_ctx = best_of(
+        3, lambda: pd.crosstab([fc["situation"], fc["audio"], fc["visual"]], fc["response"])
+    )
+    print(
+        f"confusion by context: {ours_ctx * 1000:.1f} ms; crosstab {bare_ctx * 1000:.1f} ms; "
+        f"ratio {ours_ctx / bare_ctx:.2f}"
+    )
+
+    out = work / "report"
+    steps: list[tuple[str, float]] = []
+    start = time.perf_counter()
+
+    def progress(message: str) -> None:
+        steps.append((message, time.perf_counter() - start))
+
+    files = build(
+        study, out, roles=resolve_roles(study.definition), seed=args.seed, progress=progress
+    )
+    report_s = time.perf_counter() - start
+    for (message, at), following in zip(steps, [*steps[1:], ("end", report_s)], strict=True):
+        print(f"  {following[1] - at:6.2f} s  {message}")
+    print(
+        f"whole report: {report_s:.1f} s ({len(files)} files; read_export + report "
+        f"{read_s + report_s:.1f} s) (target < {REPORT_TARGET_S:.0f} s) "
+        f"{'OK' if report_s < REPORT_TARGET_S else 'OVER'}"
+    )
+    return 0 if ratio <= RATIO_TARGET and report_s < REPORT_TARGET_S else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
