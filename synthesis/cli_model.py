@@ -88,6 +88,12 @@ def simulate_corpus(
     show_default=True,
     help="Share of FAP variance the kept components explain.",
 )
+@click.option(
+    "--max-components",
+    type=int,
+    default=None,
+    help="Keep at most this many components (the paper kept 10).",
+)
 @click.option("--max-iter", default=300, show_default=True, help="Optimiser iterations at most.")
 @click.option(
     "--patience",
@@ -106,6 +112,7 @@ def train_model_command(
     emotion: str,
     out_file: Path,
     explained: float,
+    max_components: int | None,
     max_iter: int,
     patience: int,
     test_count: int,
@@ -119,6 +126,7 @@ def train_model_command(
         test,
         emotion=emotion,
         explained=explained,
+        max_components=max_components,
         max_iter=max_iter,
         patience=patience,
         alphabet=opened.alphabet,

@@ -30,9 +30,20 @@ def test_simulate_then_train(tmp_path) -> None:
     out = tmp_path / "fear.json"
     result = runner.invoke(
         train_model_command,
-        [str(corpus), "--emotion", "fear", "--out", str(out), "--max-iter", "5"],
+        [
+            str(corpus),
+            "--emotion",
+            "fear",
+            "--out",
+            str(out),
+            "--max-iter",
+            "5",
+            "--max-components",
+            "4",
+        ],
     )
     assert result.exit_code == 0, result.output
     model = ArticulationModel.load(out)
     assert model.emotion == "fear"
+    assert model.n_components == 4
     assert "simulated corpus" in model.info["source"]

@@ -6,7 +6,14 @@ import pytest
 from synthesis.fap import FAP_NAMES, MEASURED_FAPS, FapTracks
 from synthesis.mocap.c3d_io import read_c3d, write_c3d
 from synthesis.mocap.extract import extract_faps, fill_gaps, neutral_face
-from synthesis.mocap.markers import MARKERS, displacement_matrix, fapu_of, neutral_positions
+from synthesis.mocap.headframe import rotation_from_angles
+from synthesis.mocap.markers import (
+    MARKERS,
+    MarkerData,
+    displacement_matrix,
+    fapu_of,
+    neutral_positions,
+)
 from synthesis.mocap.qualisys import read_tsv, write_tsv
 from synthesis.simulator import SimulationSettings, faps_to_markers, simulate_faps, simulate_phones
 
@@ -58,3 +65,16 @@ def test_head_motion_does_not_leak_into_the_faps() -> None:
     got = extract_faps(faps_to_markers(rest, rng, settings)[0], neutral, emotion="neutral")
     assert np.sqrt(np.mean(got.faps.values**2)) < 10.0
     assert np.abs(got.faps.values.mean(axis=0)).max() < 3.0
+
+
+def test_known_rigid_motion_is_reported_as_head_rotation_and_translation() -> None:
+    """Lab = head coordinates (y up): a moved still face gives back the motion, FAPs of zero."""
+    rest = neutral_positions()
+    angles = np.array([[0.0, 0.0, 0.0], [0.05, -0.1, 0.02], [-0.08, 0.12, 0.0]])
+    shift = np.array([[0.0, 0.0, 0.0], [3.0, -2.0, 1.0], [0.0, 4.0, -5.0]])
+    moved = np.einsum("fij,mj->fmi", rotation_from_angles(angles), rest) + shift[:, None, :]
+    neutral = neutral_face(MarkerData(60.0, MARKERS, rest[None]), lab_up=(0.0, 1.0, 0.0))
+    got = extract_faps(MarkerData(60.0, MARKERS, moved), neutral, emotion="neutral")
+    np.testing.assert_allclose(got.head_rotation, angles, atol=1e-9)
+    np.testing.assert_allclose(got.head_translation, shift, atol=1e-9)
+    np.testing.assert_allclose(got.faps.values, 0.0, atol=1e-6)
