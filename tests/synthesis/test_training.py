@@ -126,3 +126,33 @@ def test_trained_model_file_is_small_and_documented(trained, tmp_path) -> None:
     again = ArticulationModel.load(path)
     assert again.info["n_test"] == 6 and "test_rmse_fap_units" in again.info
     assert again.rule_names == ("raise_tongue_tip",)
+
+
+@pytest.mark.parametrize("emotion", ["happy", "sad", "angry", "surprise", "fear", "disgust"])
+def test_each_shipped_model_beats_the_neutral_one_on_its_emotion(emotion: str) -> None:
+    """Per-emotion models matter: on fresh sentences of an emotion, its own shipped model is far
+    closer to that emotion's true tracks than the shipped neutral model is."""
+    from synthesis.model import load_shipped
+
+    rng = np.random.default_rng(99)
+    own, neutral, truth = load_shipped(emotion), load_shipped("neutral"), true_model(emotion)
+    errors = {"own": 0.0, "neutral": 0.0}
+    for _ in range(4):
+        phones = simulate_phones(rng)
+        want = truth.predict(phones).select(MEASURED_FAPS).values
+        for name, model in (("own", own), ("neutral", neutral)):
+            got = model.predict(phones).select(MEASURED_FAPS).values
+            errors[name] += float(np.mean((got - want) ** 2))
+    assert errors["own"] < 0.1 * errors["neutral"], errors
+
+
+def test_shipped_happy_model_never_shows_the_gums() -> None:
+    from synthesis.expressions import GUM_SHOW_UPPER_LIP_RAISE
+    from synthesis.model import load_shipped
+
+    rng = np.random.default_rng(5)
+    model = load_shipped("happy")
+    raises = [
+        np.max(-model.predict(simulate_phones(rng)).track("lower_t_midlip")) for _ in range(10)
+    ]
+    assert max(raises) < GUM_SHOW_UPPER_LIP_RAISE
