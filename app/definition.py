@@ -24,6 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from ruamel.yaml import YAML
 from ruamel.yaml.comments import CommentedMap, CommentedSeq
 from ruamel.yaml.error import MarkedYAMLError
+from ruamel.yaml.nodes import MappingNode, Node, SequenceNode
 
 SLUG_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,62}$"
 ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$"
@@ -393,6 +394,8 @@ class DefinitionError(ValueError):
 
 # --- loading -------------------------------------------------------------------------------
 
+_RECURSIVE_ALIAS = "an alias (*name) refers to a mapping or list that contains it"
+
 
 def load_definition(text: str, *, filename: str = "experiment.yaml") -> Definition:
     """Parse, validate and expand a YAML definition; raise DefinitionError naming every problem.
@@ -401,18 +404,26 @@ def load_definition(text: str, *, filename: str = "experiment.yaml") -> Definiti
     :param filename: used in messages only.
     """
     try:
-        data = YAML(typ="rt", pure=True).load(text)
+        root = YAML(typ="rt", pure=True).compose(text)
+        # Duplicate keys are found on the node tree (all of them, with their paths), so the
+        # loader may keep one value and the rest of the file is still checked.
+        loader = YAML(typ="rt", pure=True)
+        loader.allow_duplicate_keys = True
+        data = loader.load(text)
     except MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark is not None else None
-        raise DefinitionError([Issue("", line, f"not valid YAML: {exc.problem}")], filename)
+        raise DefinitionError([Issue("", line, f"not valid YAML: {exc.problem}")], filename
+                              ) from None
     if not isinstance(data, CommentedMap):
         raise DefinitionError([Issue("", 1, "the definition must be a mapping of keys")], filename)
+    issues = list(_duplicate_keys(root, ()))
+    if any(issue.message == _RECURSIVE_ALIAS for issue in issues):
+        raise DefinitionError(issues, filename)  # the data cannot be walked, so stop here
     try:
         spec = DefinitionSpec.model_validate(_plain(data))
     except ValidationError as exc:
-        raise DefinitionError(_issues_from_pydantic(exc, data), filename) from None
-    issues: list[Issue] = []
+        raise DefinitionError(issues + _issues_from_pydantic(exc, data), filename) from None
 
     def report(path: tuple[Any, ...], message: str) -> None:
         issues.append(Issue(_format_path(path), _line_of(data, path), message))
@@ -423,6 +434,33 @@ def load_definition(text: str, *, filename: str = "experiment.yaml") -> Definiti
     if issues:
         raise DefinitionError(issues, filename)
     return Definition(spec=spec, clips=clips, trials=trials, source=text)
+
+
+def _duplicate_keys(node: Node | None, path: tuple[Any, ...],
+                    ancestors: frozenset[int] = frozenset()) -> Iterator[Issue]:
+    """Yield an issue for every key that appears twice in one mapping of the node tree.
+
+    An alias inside the node it refers to (``a: &x [*x]``) is reported too and not followed.
+    """
+    if node is not None and id(node) in ancestors:
+        yield Issue(_format_path(path), node.start_mark.line + 1, _RECURSIVE_ALIAS)
+        return
+    ancestors = ancestors | {id(node)}
+    if isinstance(node, MappingNode):
+        first_line: dict[Any, int] = {}
+        for key_node, value_node in node.value:
+            key = key_node.value
+            line = key_node.start_mark.line + 1
+            if isinstance(key, str) and key in first_line:
+                yield Issue(_format_path(path + (key,)), line,
+                            f"key {key!r} appears twice in this mapping (first on line "
+                            f"{first_line[key]})")
+            elif isinstance(key, str):
+                first_line[key] = line
+            yield from _duplicate_keys(value_node, path + (key,), ancestors)
+    elif isinstance(node, SequenceNode):
+        for i, item in enumerate(node.value):
+            yield from _duplicate_keys(item, path + (i,), ancestors)
 
 
 def _plain(node: Any) -> Any:
