@@ -20,7 +20,15 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+    field_validator,
+)
 from ruamel.yaml import YAML
 from ruamel.yaml.comments import CommentedMap, CommentedSeq
 from ruamel.yaml.error import MarkedYAMLError
@@ -166,6 +174,18 @@ class _BlockBase(_Model):
     instructions: str | None = None
 
 
+def _trials_form(value: Any) -> str:
+    return "factorial" if isinstance(value, Mapping | FactorialSpec) else "listed"
+
+
+# The two forms of ``trials`` are told apart by what was written (a mapping or a list), so a
+# mistake is reported against that form only, not against both members of the union.
+TrialsSpec = Annotated[
+    Annotated[FactorialSpec, Tag("factorial")] | Annotated[tuple[TrialSpec, ...], Tag("listed")],
+    Discriminator(_trials_form),
+]
+
+
 class ForcedChoiceBlock(_BlockBase):
     """Identification: play context clips then the target, choose one label."""
 
@@ -174,7 +194,7 @@ class ForcedChoiceBlock(_BlockBase):
     choices: tuple[Choice, ...] = Field(min_length=2)
     choice_order: Literal["fixed", "counterbalanced"] = "fixed"
     practice: tuple[TrialSpec, ...] = ()
-    trials: FactorialSpec | tuple[TrialSpec, ...]
+    trials: TrialsSpec
     order: Order = Order()
     answer: AnswerRules = AnswerRules()
 
@@ -394,6 +414,10 @@ class DefinitionError(ValueError):
 
 # --- loading -------------------------------------------------------------------------------
 
+# Discriminator tags that pydantic puts into an error's location after ``blocks[i]`` and after
+# ``blocks[i].trials``; they are not part of what the author wrote.
+_BLOCK_TAGS = ("forced_choice", "pairwise", "questionnaire")
+_TRIALS_TAGS = ("factorial", "listed")
 _RECURSIVE_ALIAS = "an alias (*name) refers to a mapping or list that contains it"
 
 
@@ -472,28 +496,59 @@ def _plain(node: Any) -> Any:
     return node
 
 
+def _author_path(loc: tuple[Any, ...]) -> tuple[Any, ...]:
+    """Drop the discriminator tags from a pydantic location, leaving the path as written."""
+    path = list(loc)
+    if len(path) > 2 and path[0] == "blocks" and path[2] in _BLOCK_TAGS:
+        del path[2]
+        if len(path) > 3 and path[2] == "trials" and path[3] in _TRIALS_TAGS:
+            del path[3]
+    return tuple(path)
+
+
 def _issues_from_pydantic(exc: ValidationError, data: CommentedMap) -> list[Issue]:
+    errors = [(_author_path(error["loc"]), error) for error in exc.errors()]
     issues = []
-    for error in exc.errors():
-        # Discriminated unions put the tag ("forced_choice"...) into the location; drop it so
-        # the path is the one the author wrote.
-        path = tuple(p for p in error["loc"] if p not in ("forced_choice", "pairwise",
-                                                           "questionnaire"))
-        message = error["msg"]
-        if error["type"] == "extra_forbidden":
-            message = "unknown key (misspelt, or not allowed here)"
-        elif error["type"] == "missing":
-            message = "required, but missing"
-        elif error["type"] == "union_tag_invalid":
-            message = "kind must be one of forced_choice, pairwise, questionnaire"
-        elif error["type"] == "union_tag_not_found":
-            message = "a block needs `kind` (forced_choice, pairwise or questionnaire)"
-        elif error["type"] == "string_pattern_mismatch" and path and path[-1] == "slug":
-            message = "the slug must be lower-case letters, digits, '-' or '_' (at most 63)"
-        elif error["type"] == "string_pattern_mismatch":
-            message = "an id must be letters, digits, '.', '-' or '_' and start with a letter/digit"
+    for path, error in errors:
+        # pydantic counts only the items that validated, so one bad item also makes its list
+        # "too short"; that second message would be false, so it is dropped.
+        if error["type"] == "too_short" and any(
+            other[: len(path)] == path and len(other) > len(path) for other, _ in errors
+        ):
+            continue
+        path, message = _message_of(path, error)
         issues.append(Issue(_format_path(path), _line_of(data, path), message))
     return issues
+
+
+def _message_of(path: tuple[Any, ...], error: Any) -> tuple[tuple[Any, ...], str]:
+    """Return the path and an author-facing message for one pydantic error."""
+    kind, last = error["type"], (path[-1] if path else None)
+    in_pair = len(path) >= 2 and path[-2] == "stimuli" and isinstance(last, int)
+    if (kind == "missing" and in_pair) or (kind == "too_long" and last == "stimuli"):
+        return (path[:-1] if in_pair else path), "a pair needs exactly 2 stimuli"
+    if kind == "extra_forbidden":
+        return path, "unknown key (misspelt, or not allowed here)"
+    if kind == "missing":
+        return path, "required, but missing"
+    if kind == "union_tag_invalid":
+        return path, "kind must be one of forced_choice, pairwise, questionnaire"
+    if kind == "union_tag_not_found":
+        return path, "a block needs `kind` (forced_choice, pairwise or questionnaire)"
+    if kind == "string_pattern_mismatch" and last == "slug":
+        return path, "the slug must be lower-case letters, digits, '-' or '_' (at most 63)"
+    if kind == "string_pattern_mismatch" and last == "redirect_url":
+        return path, "the redirect_url must start with http:// or https://"
+    if kind == "string_pattern_mismatch":
+        return path, "an id must be letters, digits, '.', '-' or '_' and start with a letter/digit"
+    if kind == "string_type":
+        return path, "must be text (write a number or yes/no in quotes, e.g. \"1\")"
+    if kind == "value_error":
+        return path, str(error["ctx"]["error"])
+    if kind == "too_short":
+        least, found = error["ctx"]["min_length"], error["ctx"]["actual_length"]
+        return path, f"needs at least {least} {'entry' if least == 1 else 'entries'}, not {found}"
+    return path, error["msg"]
 
 
 def _format_path(path: Sequence[Any]) -> str:
