@@ -75,9 +75,16 @@ class Question(_Model):
         if self.type != "choice" and self.options:
             yield ("options",), f"options are only for type choice, not {self.type}"
         if self.type == "scale" and (self.min is None or self.max is None):
-            yield ("min",), "a scale question needs min and max"
+            yield ("min" if self.min is None else "max",), "a scale question needs min and max"
         if self.min is not None and self.max is not None and self.min >= self.max:
             yield ("max",), f"max ({self.max:g}) must be greater than min ({self.min:g})"
+        if self.type == "scale":
+            # A scale's answers are its whole points, so fractional bounds leave no valid answer
+            # at the ends (and none at all for e.g. 1.2..1.8).
+            for name in ("min", "max"):
+                bound = getattr(self, name)
+                if bound is not None and bound != int(bound):
+                    yield (name,), f"a scale's {name} must be a whole number, not {bound:g}"
         yield from _duplicates([o.id for o in self.options], ("options",), "option id")
 
 
