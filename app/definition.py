@@ -16,7 +16,7 @@ from __future__ import annotations
 import itertools
 import re
 import string
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Container, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal
 
@@ -421,6 +421,8 @@ class DefinitionError(ValueError):
 
 # --- loading -------------------------------------------------------------------------------
 
+Report = Callable[[tuple[Any, ...], str], None]
+
 # Discriminator tags that pydantic puts into an error's location after ``blocks[i]`` and after
 # ``blocks[i].trials``; they are not part of what the author wrote.
 _BLOCK_TAGS = ("forced_choice", "pairwise", "questionnaire")
@@ -459,11 +461,12 @@ def load_definition(text: str, *, filename: str = "experiment.yaml") -> Definiti
     def report(path: tuple[Any, ...], message: str) -> None:
         issues.append(Issue(_format_path(path), _line_of(data, path), message))
 
-    clips = _expand_media(spec, report)
-    trials = _expand_trials(spec, report)
-    _check(spec, clips, trials, report)
+    clips, unresolved = _expand_media(spec, report)
+    expanded = _expand_trials(spec, report)
+    _check(spec, _ClipIndex(clips, unresolved), expanded, report)
     if issues:
         raise DefinitionError(issues, filename)
+    trials = {block.id: ts for block, ts in zip(spec.blocks, expanded, strict=True)}
     return Definition(spec=spec, clips=clips, trials=trials, source=text)
 
 
@@ -584,6 +587,13 @@ def _template_fields(template: str) -> list[str]:
     return [name for _, name, _, _ in string.Formatter().parse(template) if name is not None]
 
 
+def _template_pattern(template: str) -> re.Pattern[str]:
+    """Return a regex matching every string the template can produce."""
+    parts = string.Formatter().parse(template)
+    return re.compile("".join(re.escape(text) + (".+" if name is not None else "")
+                              for text, name, _, _ in parts))
+
+
 def _fill(template: str, levels: Mapping[str, str]) -> str:
     return template.format_map(dict(levels))
 
@@ -593,8 +603,26 @@ def _factorial(spec: DefinitionSpec, names: Sequence[str]) -> Iterator[dict[str,
         yield dict(zip(names, combo, strict=True))
 
 
-def _expand_media(spec: DefinitionSpec, report: Any) -> dict[str, Clip]:
+@dataclass(frozen=True)
+class _ClipIndex:
+    """The clips of the library, plus the templated entries that could not be expanded.
+
+    A reference that an unexpanded entry would have produced is not reported again: the one
+    mistake is already reported at the media entry.
+    """
+
+    clips: Mapping[str, Clip]
+    unresolved: Sequence[re.Pattern[str]]
+
+    def __contains__(self, clip_id: object) -> bool:
+        return clip_id in self.clips or any(
+            isinstance(clip_id, str) and p.fullmatch(clip_id) for p in self.unresolved)
+
+
+def _expand_media(spec: DefinitionSpec, report: Report
+                  ) -> tuple[dict[str, Clip], list[re.Pattern[str]]]:
     clips: dict[str, Clip] = {}
+    unresolved: list[re.Pattern[str]] = []
     for clip_id, clip in spec.media.items():
         path = ("media", clip_id)
         for rel, message in clip.problems():
@@ -602,11 +630,13 @@ def _expand_media(spec: DefinitionSpec, report: Any) -> dict[str, Clip]:
         unknown = [f for f in clip.for_each if f not in spec.factors]
         if unknown:
             report(path + ("for_each",), f"unknown factor(s) {', '.join(unknown)}")
+            unresolved.append(_template_pattern(clip_id))
             continue
         templated = [clip_id, clip.video or "", clip.audio or "", clip.track or ""]
         missing = {f for t in templated for f in _template_fields(t)} - set(clip.for_each)
         if missing:
             report(path, f"template names {', '.join(sorted(missing))}, not listed in for_each")
+            unresolved.append(_template_pattern(clip_id))
             continue
         for levels in _factorial(spec, clip.for_each) if clip.for_each else [{}]:
             cid = _fill(clip_id, levels)
@@ -621,11 +651,10 @@ def _expand_media(spec: DefinitionSpec, report: Any) -> dict[str, Clip]:
                 audio=_fill(clip.audio, levels) if clip.audio else None,
                 track=_fill(clip.track, levels) if clip.track else None,
             )
-    return clips
-
-
-def _expand_trials(spec: DefinitionSpec, report: Any) -> dict[str, tuple[Trial, ...]]:
-    out: dict[str, tuple[Trial, ...]] = {}
+    return clips, unresolved
+def _expand_trials(spec: DefinitionSpec, report: Report) -> list[tuple[Trial, ...]]:
+    """Return each block's trials, in block order (a list: block ids may repeat by mistake)."""
+    out: list[tuple[Trial, ...]] = []
     for b, block in enumerate(spec.blocks):
         trials: list[Trial] = []
         if isinstance(block, ForcedChoiceBlock):
@@ -642,7 +671,7 @@ def _expand_trials(spec: DefinitionSpec, report: Any) -> dict[str, tuple[Trial, 
         else:
             for q in block.questions:
                 trials.append(Trial(id=q.id, block=block.id, kind="question", question=q))
-        out[block.id] = tuple(trials)
+        out.append(tuple(trials))
     return out
 
 
@@ -652,7 +681,7 @@ def _listed_trial(block: ForcedChoiceBlock, t: TrialSpec, *, practice: bool) -> 
 
 
 def _factorial_trials(
-    spec: DefinitionSpec, block: ForcedChoiceBlock, path: tuple[Any, ...], report: Any
+    spec: DefinitionSpec, block: ForcedChoiceBlock, path: tuple[Any, ...], report: Report
 ) -> list[Trial]:
     assert isinstance(block.trials, FactorialSpec)
     fs = block.trials
@@ -675,17 +704,20 @@ def _factorial_trials(
     ]
 
 
-def _duplicates(ids: Sequence[str], path: tuple[Any, ...], what: str
-                ) -> Iterator[tuple[tuple[Any, ...], str]]:
+def _duplicates(values: Sequence[str | None], path: tuple[Any, ...], what: str,
+                field: str = "id") -> Iterator[tuple[tuple[Any, ...], str]]:
+    """Yield (path of the repeated field, message) for each value seen before; skip None."""
     seen: set[str] = set()
-    for i, value in enumerate(ids):
+    for i, value in enumerate(values):
+        if value is None:
+            continue
         if value in seen:
-            yield path + (i,), f"duplicate {what} {value!r}"
+            yield path + (i, field), f"duplicate {what} {value!r}"
         seen.add(value)
 
 
-def _check(spec: DefinitionSpec, clips: Mapping[str, Clip],
-           trials: Mapping[str, tuple[Trial, ...]], report: Any) -> None:
+def _check(spec: DefinitionSpec, clips: Container[str],
+           expanded: Sequence[tuple[Trial, ...]], report: Report) -> None:
     for path, message in _duplicates([b.id for b in spec.blocks], ("blocks",), "block id"):
         report(path, message)
     for i, q in enumerate(spec.demographics):
@@ -709,39 +741,14 @@ def _check(spec: DefinitionSpec, clips: Mapping[str, Clip],
             report(("exclusions", i, "max"), f"rule {rule.rule} takes no `max`")
     for b, block in enumerate(spec.blocks):
         path = ("blocks", b)
-        seen_ids: set[str] = set()
-        for trial in trials.get(block.id, ()):
-            if trial.id in seen_ids:
-                report(path, f"trial id {trial.id!r} appears twice in block {block.id}")
-            seen_ids.add(trial.id)
-            _check_levels(spec, trial.levels, path, f"trial {trial.id}", report)
-            for stim in trial.stimuli:
-                _check_levels(spec, stim.levels, path, f"stimulus {stim.id}", report)
-            for clip_id in _clip_refs(trial):
-                if clip_id not in clips:
-                    report(path, f"trial {trial.id} plays clip {clip_id!r}, "
-                                 "which is not in `media`")
         if isinstance(block, ForcedChoiceBlock):
-            choices = block.choices
-            for p, message in _duplicates([c.id for c in choices], path + ("choices",),
-                                          "choice id"):
-                report(p, message)
-            keys = [c.key for c in choices if c.key is not None]
-            for p, message in _duplicates(keys, path + ("choices",), "key"):
-                report(p, message)
+            _check_forced_choice(spec, block, expanded[b], clips, path, report)
         if isinstance(block, ForcedChoiceBlock | PairwiseBlock):
             for factor in block.order.max_run:
                 if factor not in spec.factors:
                     report(path + ("order", "max_run", factor), f"unknown factor {factor!r}")
         if isinstance(block, PairwiseBlock):
-            for p, pair in enumerate(block.pairs):
-                for s, stim in enumerate(pair.stimuli):
-                    if stim.condition not in block.conditions:
-                        report(path + ("pairs", p, "stimuli", s, "condition"),
-                               f"condition {stim.condition!r} is not one of the block's "
-                               f"conditions ({', '.join(block.conditions)})")
-                if pair.stimuli[0].id == pair.stimuli[1].id:
-                    report(path + ("pairs", p, "stimuli"), "the two stimuli need different ids")
+            _check_pairwise(spec, block, clips, path, report)
         if isinstance(block, QuestionnaireBlock):
             for q, question in enumerate(block.questions):
                 for rel, message in question.problems():
@@ -751,20 +758,92 @@ def _check(spec: DefinitionSpec, clips: Mapping[str, Clip],
                 report(p, message)
 
 
-def _clip_refs(trial: Trial) -> Iterator[str]:
-    yield from trial.context
-    if trial.target:
-        yield trial.target
-    for stim in trial.stimuli:
-        yield from stim.context
-        yield stim.target
+def _check_forced_choice(spec: DefinitionSpec, block: ForcedChoiceBlock,
+                         trials: Sequence[Trial], clips: Container[str], path: tuple[Any, ...],
+                         report: Report) -> None:
+    """Check choices, and each trial's id, levels and clips where the author wrote them."""
+    for p, message in _duplicates([c.id for c in block.choices], path + ("choices",),
+                                  "choice id"):
+        report(p, message)
+    for p, message in _duplicates([c.key for c in block.choices], path + ("choices",), "key",
+                                  field="key"):
+        report(p, message)
+    seen: set[str] = set()
+    listed = () if isinstance(block.trials, FactorialSpec) else block.trials
+    for section, specs in (("practice", block.practice), ("trials", listed)):
+        for i, t in enumerate(specs):
+            at = path + (section, i)
+            if t.id in seen:
+                report(at + ("id",), f"trial id {t.id!r} appears twice in block {block.id}")
+            seen.add(t.id)
+            _check_levels(spec, t.levels, at, f"trial {t.id}", report)
+            _check_clips(t, at, f"trial {t.id}", clips, report)
+    if isinstance(block.trials, FactorialSpec):
+        _check_factorial(block.trials, [t for t in trials if not t.practice], seen, clips,
+                         path + ("trials",), report)
+
+
+def _check_factorial(fs: FactorialSpec, trials: Sequence[Trial], seen: set[str],
+                     clips: Container[str], path: tuple[Any, ...], report: Report) -> None:
+    """Check the trials a factorial made, once per template rather than once per trial."""
+    repeated = []
+    for trial in trials:
+        if trial.id in seen:
+            repeated.append(trial.id)
+        seen.add(trial.id)
+    if repeated:
+        report(path + ("id",), f"the id template gives trial id(s) {_some(repeated)} twice; "
+                               "name every factor of the factorial in it")
+    plays = [(("context", j), [t.context[j] for t in trials]) for j in range(len(fs.context))]
+    plays.append((("target",), [t.target or "" for t in trials]))
+    for rel, clip_ids in plays:
+        missing = [c for c in dict.fromkeys(clip_ids) if c not in clips]
+        if missing:
+            report(path + rel, f"plays clip(s) {_some(missing)}, which are not in `media`")
+
+
+def _some(values: Sequence[str], shown: int = 3) -> str:
+    """Return the first few values quoted, and how many more there are."""
+    text = ", ".join(repr(v) for v in values[:shown])
+    return text + (f" and {len(values) - shown} more" if len(values) > shown else "")
+
+
+def _check_pairwise(spec: DefinitionSpec, block: PairwiseBlock, clips: Container[str],
+                    path: tuple[Any, ...], report: Report) -> None:
+    """Check each pair's id, levels, stimuli and their clips."""
+    for p, message in _duplicates([pair.id for pair in block.pairs], path + ("pairs",),
+                                  "pair id"):
+        report(p, message)
+    for p, pair in enumerate(block.pairs):
+        at = path + ("pairs", p)
+        _check_levels(spec, pair.levels, at, f"pair {pair.id}", report)
+        for s, stim in enumerate(pair.stimuli):
+            stim_at = at + ("stimuli", s)
+            if stim.condition not in block.conditions:
+                report(stim_at + ("condition",),
+                       f"condition {stim.condition!r} is not one of the block's "
+                       f"conditions ({', '.join(block.conditions)})")
+            _check_levels(spec, stim.levels, stim_at, f"stimulus {stim.id}", report)
+            _check_clips(stim, stim_at, f"stimulus {stim.id}", clips, report)
+        if pair.stimuli[0].id == pair.stimuli[1].id:
+            report(at + ("stimuli", 1, "id"), "the two stimuli need different ids")
+
+
+def _check_clips(item: TrialSpec | Stimulus, path: tuple[Any, ...], what: str,
+                 clips: Container[str], report: Report) -> None:
+    for j, clip_id in enumerate(item.context):
+        if clip_id not in clips:
+            report(path + ("context", j), f"{what} plays clip {clip_id!r}, which is not in `media`")
+    if item.target not in clips:
+        report(path + ("target",), f"{what} plays clip {item.target!r}, which is not in `media`")
 
 
 def _check_levels(spec: DefinitionSpec, levels: Mapping[str, str], path: tuple[Any, ...],
-                  what: str, report: Any) -> None:
+                  what: str, report: Report) -> None:
     for name, level in levels.items():
+        at = path + ("levels", name)
         if name not in spec.factors:
-            report(path, f"{what} sets unknown factor {name!r}")
+            report(at, f"{what} sets unknown factor {name!r}")
         elif level not in spec.factors[name].levels:
-            report(path, f"{what} sets {name}={level!r}, not a level of {name} "
-                         f"({', '.join(spec.factors[name].levels)})")
+            report(at, f"{what} sets {name}={level!r}, not a level of {name} "
+                       f"({', '.join(spec.factors[name].levels)})")
