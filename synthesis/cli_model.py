@@ -15,7 +15,8 @@ import numpy as np
 
 from synthesis.corpus import corpus_neutral, load_recordings, open_corpus
 from synthesis.expressions import EMOTIONS
-from synthesis.simulator import recovery, write_corpus
+from synthesis.recovery import recovery
+from synthesis.simulator import write_corpus
 from synthesis.training import train_model
 
 SHIPPED_DIR = Path(__file__).parent / "models"

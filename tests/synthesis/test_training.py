@@ -156,3 +156,16 @@ def test_shipped_happy_model_never_shows_the_gums() -> None:
         np.max(-model.predict(simulate_phones(rng)).track("lower_t_midlip")) for _ in range(10)
     ]
     assert max(raises) < GUM_SHOW_UPPER_LIP_RAISE
+
+
+def test_recovery_report_of_a_shipped_model() -> None:
+    from synthesis.model import load_shipped
+    from synthesis.recovery import recovery
+
+    report = recovery(load_shipped("sad"), np.random.default_rng(3), sentences=6, min_count=6)
+    assert max(report["rmse_over_range"].values()) < 0.05
+    assert report["target_abs_error_median"] < 10.0
+    pp = report["dominance_first_component"]["PP"]["alpha_relative"]
+    assert pp[0] == pytest.approx(pp[1], rel=0.2)  # bilabials' dominance recovered
+    with pytest.raises(ValueError, match="no viseme occurs"):
+        recovery(load_shipped("sad"), np.random.default_rng(3), sentences=1, min_count=1000)
