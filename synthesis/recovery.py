@@ -27,8 +27,10 @@ def recovery(
     """Compare a model trained on simulated data with the simulator's truth on fresh sentences.
 
     Returns, per measured FAP, the RMSE (FAP units) between the model's and the true noise-free
-    tracks, the true range over these sentences and their ratio; and the recovered viseme
-    targets in FAP space against the true ones (visemes with at least 20 occurrences).
+    tracks, the true range over these sentences and their ratio; the recovered viseme targets
+    in FAP space against the true ones; and the first component's dominance parameters against
+    the true ones. Targets and dominances are compared for the visemes that occur at least
+    ``min_count`` times in these sentences.
     """
     truth = true_model(model.emotion)
     settings = SimulationSettings()
