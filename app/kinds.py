@@ -133,6 +133,9 @@ def normalise_question_answer(question: Question, response: Any) -> str:
             raise AnswerInvalid(f"{question.id}: must be one of {', '.join(ids)}")
         return str(response)
     if question.type in ("number", "scale"):
+        # JSON true/false would pass float() as 1/0; they are not numbers a participant typed.
+        if isinstance(response, bool):
+            raise AnswerInvalid(f"{question.id}: {response!r} is not a number")
         try:
             value = float(response)
         except (TypeError, ValueError):
@@ -144,10 +147,15 @@ def normalise_question_answer(question: Question, response: Any) -> str:
         if (question.min is not None and value < question.min) or (
             question.max is not None and value > question.max
         ):
-            raise AnswerInvalid(f"{question.id}: {value:g} is outside "
-                                f"{question.min:g}..{question.max:g}")
-        return f"{value:g}"
-    text = str(response)
+            low = "" if question.min is None else f"{question.min:g}"
+            high = "" if question.max is None else f"{question.max:g}"
+            raise AnswerInvalid(f"{question.id}: {value:g} is outside {low}..{high}")
+        # Whole numbers without ".0"; others in the shortest form that reads back exactly
+        # (``:g`` would keep only 6 significant digits).
+        return str(int(value)) if value.is_integer() else repr(value)
+    if not isinstance(response, str):
+        raise AnswerInvalid(f"{question.id}: the answer must be text, not {response!r}")
+    text = response
     if len(text) > MAX_TEXT_ANSWER:
         raise AnswerInvalid(f"{question.id}: at most {MAX_TEXT_ANSWER} characters")
     return text
