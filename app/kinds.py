@@ -168,9 +168,15 @@ def simulate_question_answer(question: Question, rng: np.random.Generator) -> An
     if question.type == "choice":
         return question.options[int(rng.integers(len(question.options)))].id
     if question.type in ("number", "scale"):
-        low = question.min if question.min is not None else 18
-        high = question.max if question.max is not None else 60
-        return int(rng.integers(int(low), int(high) + 1))
+        # An age-like 18..60 where the question leaves a bound open, kept inside the bounds set.
+        low, high = question.min, question.max
+        if low is None:
+            low = 18.0 if high is None else min(18.0, high)
+        if high is None:
+            high = max(60.0, low)
+        if math.ceil(low) <= math.floor(high):
+            return int(rng.integers(math.ceil(low), math.floor(high) + 1))
+        return float(rng.uniform(low, high))  # no whole number in the range
     return "simulated answer"
 
 
