@@ -320,3 +320,60 @@ def _shuffled_tables(
         shuffled = c[np.lexsort((rng.random(len(c)), block))]
         out[b] = count_cells([shuffled, r], shape).ravel()
     return out
+
+
+def context_by_cell(
+    df: pd.DataFrame,
+    *,
+    context: str,
+    audio: str,
+    visual: str,
+    response: str = "response",
+    participant: str = "participant",
+    labels: Sequence[str] | None = None,
+    context_levels: Sequence[str] | None = None,
+    n_permutations: int = 9999,
+    rng: np.random.Generator,
+) -> pd.DataFrame:
+    """Screen each audio-visual stimulus for context bias (exploratory).
+
+    Per stimulus, G of the context x response table with a permutation p that shuffles
+    context within participant; Benjamini-Hochberg FDR over the stimuli. With a few
+    answers per cell these tables are sparse: read the result as a screen, not a test.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Forced-choice answers.
+    context, audio, visual, response, participant : str
+        Column names.
+    labels, context_levels : sequence of str, optional
+    n_permutations : int
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    DataFrame
+        Columns ``audio, visual, answers, G, p, p_fdr``.
+    """
+    from analysis.multiple import adjust_p
+
+    labels = levels_of(df[response], labels)
+    rows = []
+    for (a, v), cell in df.groupby([audio, visual], observed=True, sort=True):
+        res = stratified_permutation_g(
+            cell,
+            context=context,
+            strata=[participant],
+            response=response,
+            labels=labels,
+            context_levels=context_levels,
+            n_permutations=n_permutations,
+            rng=rng,
+        ).iloc[0]
+        rows.append(
+            {"audio": a, "visual": v, "answers": len(cell), "G": res["statistic"], "p": res["p"]}
+        )
+    out = pd.DataFrame(rows, columns=["audio", "visual", "answers", "G", "p"])
+    out["p_fdr"] = adjust_p(out["p"], method="fdr_bh")
+    return out

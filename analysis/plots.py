@@ -45,6 +45,45 @@ def _axes(ax, size=(8, 4.5)):
     return ax
 
 
+def _grouped_bars(
+    ax,
+    groups: list[str],
+    labels: list[str],
+    height,
+    colors: Mapping[str, str],
+    *,
+    marked=lambda group, label: False,
+) -> dict[str, np.ndarray]:
+    """Draw one bar per label within each group; return the bars' x positions per label."""
+    width = 0.8 / len(labels)
+    positions = {}
+    for j, label in enumerate(labels):
+        x = np.arange(len(groups)) + (j - (len(labels) - 1) / 2) * width
+        edges = ["black" if marked(g, label) else "white" for g in groups]
+        ax.bar(
+            x,
+            [height(g, label) for g in groups],
+            width=width * 0.95,
+            color=colors[label],
+            edgecolor=edges,
+            linewidth=1.5,
+            label=label,
+        )
+        positions[label] = x
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor=colors[label], label=label) for label in labels]
+    ax.legend(
+        handles=handles,
+        title="response",
+        frameon=False,
+        loc="upper left",
+        bbox_to_anchor=(1.0, 1.0),
+    )
+    ax.spines[["top", "right"]].set_visible(False)
+    return positions
+
+
 def _ordered(values: pd.Series) -> list[str]:
     return list(dict.fromkeys(values.astype(str)))
 
@@ -148,19 +187,19 @@ def plot_context_bias(
     ax = _axes(ax)
     contexts, labels = _ordered(counts["context"]), _ordered(counts["response"])
     colors = colors or emotion_colors(labels)
-    width = 0.8 / len(labels)
     data = counts.set_index(["context", "response"])
-    for j, r in enumerate(labels):
-        x = np.arange(len(contexts)) + (j - (len(labels) - 1) / 2) * width
-        heights = [int(data.loc[(c, r), "count"]) for c in contexts]
-        ax.bar(x, heights, width=width * 0.95, color=colors[r], label=r, edgecolor="white")
-        for xi, c, h in zip(x, contexts, heights, strict=True):
+    positions = _grouped_bars(
+        ax, contexts, labels, lambda c, r: int(data.loc[(c, r), "count"]), colors
+    )
+    for r, xs in positions.items():
+        for xi, c in zip(xs, contexts, strict=True):
             res = data.loc[(c, r), "adjusted_residual"]
             if pd.notna(res) and abs(res) > critical:
+                sign = "+" if res > 0 else "\u2212"
                 ax.text(
                     xi,
-                    h,
-                    "+" if res > 0 else "\u2212",
+                    int(data.loc[(c, r), "count"]),
+                    sign,
                     ha="center",
                     va="bottom",
                     fontsize=12,
@@ -170,8 +209,6 @@ def plot_context_bias(
     ax.set_ylabel("responses (count)")
     ax.set_xlabel("context")
     ax.set_title(f"Responses per context (+/\u2212: adjusted residual beyond \u00b1{critical})")
-    ax.legend(title="response", frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    ax.spines[["top", "right"]].set_visible(False)
     return ax
 
 
@@ -195,22 +232,20 @@ def plot_channel_recognition(
     ax = _axes(ax, (7, 4))
     levels, labels = _ordered(rec["varying"]), _ordered(rec["response"])
     colors = colors or emotion_colors(labels)
-    width = 0.8 / len(labels)
     data = rec.set_index(["varying", "response"])["percent"].fillna(0)
-    for j, r in enumerate(labels):
-        x = np.arange(len(levels)) + (j - (len(labels) - 1) / 2) * width
-        heights = [float(data.loc[(lv, r)]) for lv in levels]
-        edges = ["black" if lv == r else "white" for lv in levels]
-        ax.bar(
-            x, heights, width=width * 0.95, color=colors[r], edgecolor=edges, linewidth=1.5, label=r
-        )
+    _grouped_bars(
+        ax,
+        levels,
+        labels,
+        lambda lv, r: float(data.loc[(lv, r)]),
+        colors,
+        marked=lambda lv, r: lv == r,
+    )
     channel = "face" if rec["varying_channel"].iloc[0] == "visual" else "voice"
     ax.set_xticks(np.arange(len(levels)), [f"{channel} {lv}" for lv in levels])
     ax.set_ylim(0, 100)
     ax.set_ylabel("responses (%)")
     ax.set_title(title)
-    ax.legend(title="response", frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    ax.spines[["top", "right"]].set_visible(False)
     return ax
 
 

@@ -10,7 +10,8 @@ import html
 import json
 import platform
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -105,6 +106,12 @@ class _Writer:
             f'<a href="figures/{name}.png">png</a> <a href="figures/{name}.svg">svg</a>'
             "</figcaption></figure>"
         )
+
+    @contextmanager
+    def folded(self, summary: str) -> Iterator[None]:
+        self.html_parts.append(f"<details><summary>{html.escape(summary)}</summary>")
+        yield
+        self.html_parts.append("</details>")
 
     def text(self, heading: str | None, *paragraphs: str) -> None:
         if heading:
@@ -365,13 +372,14 @@ def _confusion_section(
         writer.table(
             "confusion_by_context", by_ctx, "Confusion matrix per context (long form)", show=False
         )
-        for level, part in by_ctx.groupby("context", sort=False, observed=True):
-            writer.text(None, f"Context {level}:")
-            writer.table(
-                f"confusion_table1_{_slug(level)}",
-                _wide_display(part.drop(columns="context")),
-                f"Confusion matrix, context {level}",
-            )
+        with writer.folded("The confusion matrix per context level"):
+            for level, part in by_ctx.groupby("context", sort=False, observed=True):
+                writer.text(None, f"Context {level}:")
+                writer.table(
+                    f"confusion_table1_{_slug(level)}",
+                    _wide_display(part.drop(columns="context")),
+                    f"Confusion matrix, context {level}",
+                )
     return cm
 
 
@@ -430,9 +438,27 @@ def _context_section(
         "(+/-2.87 is the Bonferroni bound over the cells).",
     )
     writer.table("context_counts", counts, "Responses per context, adjusted residuals")
+    say("context bias per stimulus (exploratory)")
+    screen = context.context_by_cell(
+        fc,
+        context=roles.context,
+        audio=roles.audio,
+        visual=roles.visual,
+        labels=labels,
+        context_levels=ctx_levels,
+        n_permutations=min(n_permutations, 1999),
+        rng=rng["context"],
+    )
     writer.table(
         "context_tests", pd.concat([perm, tests], ignore_index=True), "Tests of context bias"
     )
+    with writer.folded("Exploratory: context bias per audio-visual stimulus"):
+        writer.text(
+            None,
+            "G per stimulus with context shuffled within participant, "
+            "Benjamini-Hochberg FDR over stimuli; sparse tables: a screen only.",
+        )
+        writer.table("context_by_stimulus", screen, "Context bias per stimulus (exploratory)")
     writer.figure(
         "context_bias",
         lambda: _drawn((8, 4.5), plots.plot_context_bias, counts, colors=colors),
