@@ -54,7 +54,7 @@ def confusion_table(
     >>> df = pd.DataFrame({"audio": ["happy", "happy"], "visual": ["sad", "sad"],
     ...                    "response": ["sad", "happy"]})
     >>> confusion_table(df, labels=["happy", "sad"])["count"].tolist()
-    [1, 1, 0, 0, 0, 0, 0, 0]
+    [1, 1]
     """
     for column in (audio, visual, response, context):
         if column is not None and column not in df.columns:

@@ -1,0 +1,87 @@
+"""The docstring examples hold, every public function is documented, plots return their Axes."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+import inspect
+import pkgutil
+
+import matplotlib
+import numpy as np
+import pandas as pd
+import pytest
+
+import analysis
+from analysis import channels, confusion, context, plots, preference, recognition
+from analysis.exclusions import apply_exclusions
+
+MODULES = sorted(m.name for m in pkgutil.iter_modules(analysis.__path__, "analysis."))
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_docstring_examples_hold(name):
+    result = doctest.testmod(
+        importlib.import_module(name), optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
+    )
+    assert result.failed == 0
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_public_functions_have_docstrings(name):
+    module = importlib.import_module(name)
+    for attr, value in vars(module).items():
+        if attr.startswith("_") or getattr(value, "__module__", None) != name:
+            continue
+        if inspect.isfunction(value) or inspect.isclass(value):
+            assert (value.__doc__ or "").strip(), f"{name}.{attr} has no docstring"
+
+
+@pytest.fixture
+def fc(tutor_study) -> pd.DataFrame:
+    kept, _ = apply_exclusions(tutor_study.answers, [])
+    return kept.loc[kept["kind"] == "forced_choice"]
+
+
+def test_plots_draw_on_the_given_axes_or_a_new_one(fc, tutor_study):
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    labels = ["neutral", "happy", "sad", "angry"]
+    cm = confusion.confusion_table(fc, labels=labels)
+    inc = channels.incongruent_answers(fc, audio="audio", visual="visual")
+    by_p = channels.following_by_participant(inc)
+    pw = tutor_study.answers.loc[tutor_study.answers["kind"] == "pairwise"]
+    calls = [
+        (plots.plot_confusion, (cm,), {}),
+        (
+            plots.plot_context_bias,
+            (context.context_counts(fc, context="situation", labels=labels),),
+            {},
+        ),
+        (
+            plots.plot_channel_recognition,
+            (confusion.channel_recognition(cm, fixed="audio", level="neutral"),),
+            {"title": "t"},
+        ),
+        (plots.plot_response_distribution, (cm,), {"audio": "happy", "visual": "sad"}),
+        (plots.plot_following, (channels.following_intervals(by_p), by_p), {}),
+        (plots.plot_hu, (recognition.recognition_by_participant(fc, labels=labels),), {}),
+        (plots.plot_preference, (preference.preference_table(pw),), {"condition": "bimodal"}),
+    ]
+    for plot, args, kwargs in calls:
+        ax = Figure().add_subplot()
+        assert plot(*args, ax=ax, **kwargs) is ax
+        assert ax.patches or ax.lines, plot.__name__
+    import matplotlib.pyplot as plt
+
+    ax = plots.plot_confusion(cm)
+    assert ax.figure is not None
+    plt.close(ax.figure)
+
+
+def test_emotion_colours_are_fixed_and_distinct():
+    colours = plots.emotion_colors(["angry", "neutral", "happy", "sad", "calm", "bored"])
+    assert colours["angry"] == plots.emotion_colors(["angry"])["angry"]
+    assert len(set(colours.values())) == 6
+    assert np.all([c.startswith("#") for c in colours.values()])
