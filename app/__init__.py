@@ -49,9 +49,7 @@ def configure_settings(app: Flask, config: type[Config] | dict[str, Any] | None)
         app.config["SQLALCHEMY_DATABASE_URI"] = "sqlite:///" + str(
             Path(app.instance_path) / "avlab.sqlite3"
         )
-    app.config["SQLALCHEMY_DATABASE_URI"] = _normalise_db_url(
-        app.config["SQLALCHEMY_DATABASE_URI"]
-    )
+    app.config["SQLALCHEMY_DATABASE_URI"] = _normalise_db_url(app.config["SQLALCHEMY_DATABASE_URI"])
     if app.config["SQLALCHEMY_DATABASE_URI"].startswith("sqlite"):
         # SQLite's pool has no use for pre-ping, and the in-memory database must be one
         # connection shared by every thread (the test client runs views in this thread).
@@ -75,7 +73,7 @@ def _normalise_db_url(url: str) -> str:
     """Use psycopg 3 for PostgreSQL URLs written the short way."""
     for prefix in ("postgres://", "postgresql://"):
         if url.startswith(prefix):
-            return "postgresql+psycopg://" + url[len(prefix):]
+            return "postgresql+psycopg://" + url[len(prefix) :]
     return url
 
 

@@ -20,7 +20,7 @@ from app import ROOT, create_app
 from app.definition import DefinitionError
 from app.extensions import db
 from app.media import MediaStore
-from app.models import Experiment, RecruitmentLink, User
+from app.models import Experiment, User
 
 DEMO_DEFINITION = ROOT / "examples" / "tutor" / "experiment.yaml"
 
@@ -29,8 +29,13 @@ def _create_app() -> Flask:
     return create_app()
 
 
-@click.group(cls=FlaskGroup, create_app=_create_app, add_default_commands=True,
-             add_version_option=False, set_debug_flag=False)
+@click.group(
+    cls=FlaskGroup,
+    create_app=_create_app,
+    add_default_commands=True,
+    add_version_option=False,
+    set_debug_flag=False,
+)
 def main() -> None:
     """avlab: perception experiments on audio-visual speech."""
 
@@ -38,8 +43,9 @@ def main() -> None:
 def _experiment(slug: str) -> Experiment:
     experiment = db.session.scalar(sa.select(Experiment).where(Experiment.slug == slug))
     if experiment is None:
-        raise click.ClickException(f"no experiment with slug {slug!r} "
-                                   "(import it with: avlab import-experiment FILE)")
+        raise click.ClickException(
+            f"no experiment with slug {slug!r} (import it with: avlab import-experiment FILE)"
+        )
     return experiment
 
 
@@ -113,15 +119,19 @@ def import_experiment(file: Path, owner: str | None) -> None:
         db.session.rollback()
         raise click.ClickException(str(exc)) from exc
     verb = "imported" if result.created else "updated"
-    click.echo(f"{verb} {result.experiment.slug!r}: {result.clips} clips, "
-               f"{result.media_files} media files")
+    click.echo(
+        f"{verb} {result.experiment.slug!r}: {result.clips} clips, {result.media_files} media files"
+    )
 
 
 @main.command("make-participants")
 @click.argument("slug")
 @click.argument("n", type=click.IntRange(1, 100_000))
-@click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
-              help="Also write the links to this CSV file.")
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the links to this CSV file.",
+)
 @click.option("--base-url", help="Public address of the server (default $AVLAB_BASE_URL).")
 @with_appcontext
 def make_participants(slug: str, n: int, out: Path | None, base_url: str | None) -> None:
@@ -165,20 +175,30 @@ def export(slug: str, out: Path) -> None:
 
 @main.command("analyze")
 @click.argument("slug", required=False)
-@click.option("--csv", "csv_dir", type=click.Path(exists=True, file_okay=False, path_type=Path),
-              help="Analyse an export folder instead of the database.")
+@click.option(
+    "--csv",
+    "csv_dir",
+    type=click.Path(exists=True, file_okay=False, path_type=Path),
+    help="Analyse an export folder instead of the database.",
+)
 @click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path))
 @click.option("--audio-factor")
 @click.option("--visual-factor")
 @click.option("--context-factor")
 @click.option("--seed", type=int, default=20261211, show_default=True)
 @with_appcontext
-def analyze(slug: str | None, csv_dir: Path | None, out: Path, audio_factor: str | None,
-            visual_factor: str | None, context_factor: str | None, seed: int) -> None:
+def analyze(
+    slug: str | None,
+    csv_dir: Path | None,
+    out: Path,
+    audio_factor: str | None,
+    visual_factor: str | None,
+    context_factor: str | None,
+    seed: int,
+) -> None:
     """Regenerate every table and figure of a study (from the database or an export)."""
     from analysis.errors import AnalysisInputError
     from analysis.report import analyze_export
-
     from app.export import write_export
 
     if (slug is None) == (csv_dir is None):
@@ -189,10 +209,15 @@ def analyze(slug: str | None, csv_dir: Path | None, out: Path, audio_factor: str
             source = Path(tmp) / "export"
             write_export(db.session, _experiment(slug or ""), source)
         try:
-            written = analyze_export(source, out, audio_factor=audio_factor,
-                                     visual_factor=visual_factor,
-                                     context_factor=context_factor, seed=seed,
-                                     progress=lambda msg: click.echo(f"  {msg}", err=True))
+            written = analyze_export(
+                source,
+                out,
+                audio_factor=audio_factor,
+                visual_factor=visual_factor,
+                context_factor=context_factor,
+                seed=seed,
+                progress=lambda msg: click.echo(f"  {msg}", err=True),
+            )
         except AnalysisInputError as exc:
             raise click.ClickException(str(exc)) from exc
     for path in written:
@@ -214,16 +239,25 @@ def serve_app(app: Flask, host: str, port: int, threads: int = 8) -> None:
     from waitress import serve as waitress_serve
 
     click.echo(f"avlab serving on http://{host}:{port}/ (Ctrl+C stops)")
-    waitress_serve(app, host=host, port=port, threads=threads, ident="avlab",
-                   clear_untrusted_proxy_headers=True)
+    waitress_serve(
+        app,
+        host=host,
+        port=port,
+        threads=threads,
+        ident="avlab",
+        clear_untrusted_proxy_headers=True,
+    )
 
 
 @main.command("demo")
 @click.option("--host", default="127.0.0.1", show_default=True)
 @click.option("--port", default=5000, show_default=True, type=int)
 @click.option("--participants", default=5, show_default=True, type=click.IntRange(1, 1000))
-@click.option("--placeholders", is_flag=True,
-              help="Use placeholder video clips instead of the talking-head stimuli.")
+@click.option(
+    "--placeholders",
+    is_flag=True,
+    help="Use placeholder video clips instead of the talking-head stimuli.",
+)
 @click.option("--no-serve", is_flag=True, help="Set everything up, print the links, exit.")
 def demo(host: str, port: int, participants: int, placeholders: bool, no_serve: bool) -> None:
     """Fresh demo database, the tutor study imported with its media, links printed, served."""
@@ -238,8 +272,12 @@ def demo(host: str, port: int, participants: int, placeholders: bool, no_serve: 
     if demo_dir.exists():
         shutil.rmtree(demo_dir)
     demo_dir.mkdir(parents=True)
-    app = create_app({"SQLALCHEMY_DATABASE_URI": f"sqlite:///{demo_dir / 'avlab-demo.sqlite3'}",
-                      "MEDIA_FOLDER": str(demo_dir / "media")})
+    app = create_app(
+        {
+            "SQLALCHEMY_DATABASE_URI": f"sqlite:///{demo_dir / 'avlab-demo.sqlite3'}",
+            "MEDIA_FOLDER": str(demo_dir / "media"),
+        }
+    )
     study_dir = demo_dir / "tutor"
     study_dir.mkdir()
     text = DEMO_DEFINITION.read_text(encoding="utf-8")
@@ -258,8 +296,12 @@ def demo(host: str, port: int, participants: int, placeholders: bool, no_serve: 
     with app.app_context():
         upgrade_database()
         owner = make_user(db.session, "demo", "demo-password")
-        result = do_import(db.session, study_dir / "experiment.yaml", owner=owner,
-                           store=MediaStore(Path(app.config["MEDIA_FOLDER"])))
+        result = do_import(
+            db.session,
+            study_dir / "experiment.yaml",
+            owner=owner,
+            store=MediaStore(Path(app.config["MEDIA_FOLDER"])),
+        )
         people = create_participants(db.session, result.experiment, participants)
         link = create_recruitment_link(db.session, result.experiment)
         click.echo(f"\nexperiment {result.experiment.slug!r}: {result.clips} clips imported")
@@ -277,9 +319,14 @@ def register_synthesis_commands(group: click.Group) -> None:
     """Add the stimulus-synthesis commands (plain click commands kept beside their code)."""
     from synthesis import cli_model, cli_tutor
 
-    for command in (cli_model.simulate_corpus, cli_model.train_model_command,
-                    cli_model.ship_models, cli_tutor.generate_tutor, cli_tutor.render_video,
-                    cli_tutor.make_head_clip):
+    for command in (
+        cli_model.simulate_corpus,
+        cli_model.train_model_command,
+        cli_model.ship_models,
+        cli_tutor.generate_tutor,
+        cli_tutor.render_video,
+        cli_tutor.make_head_clip,
+    ):
         group.add_command(command)
 
 

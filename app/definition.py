@@ -252,7 +252,10 @@ class ExclusionRule(_Model):
     """A rule the analysis applies to the playback log of each trial."""
 
     rule: Literal[
-        "target_not_played_to_end", "autoplay_blocked", "media_error", "stalls_over",
+        "target_not_played_to_end",
+        "autoplay_blocked",
+        "media_error",
+        "stalls_over",
         "onset_lag_over",
     ]
     max: Annotated[float, Field(ge=0)] | None = None
@@ -446,8 +449,9 @@ def load_definition(text: str, *, filename: str = "experiment.yaml") -> Definiti
     except MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark is not None else None
-        raise DefinitionError([Issue("", line, f"not valid YAML: {exc.problem}")], filename
-                              ) from None
+        raise DefinitionError(
+            [Issue("", line, f"not valid YAML: {exc.problem}")], filename
+        ) from None
     if not isinstance(data, CommentedMap):
         raise DefinitionError([Issue("", 1, "the definition must be a mapping of keys")], filename)
     issues = list(_duplicate_keys(root, ()))
@@ -470,8 +474,9 @@ def load_definition(text: str, *, filename: str = "experiment.yaml") -> Definiti
     return Definition(spec=spec, clips=clips, trials=trials, source=text)
 
 
-def _duplicate_keys(node: Node | None, path: tuple[Any, ...],
-                    ancestors: frozenset[int] = frozenset()) -> Iterator[Issue]:
+def _duplicate_keys(
+    node: Node | None, path: tuple[Any, ...], ancestors: frozenset[int] = frozenset()
+) -> Iterator[Issue]:
     """Yield an issue for every key that appears twice in one mapping of the node tree.
 
     An alias inside the node it refers to (``a: &x [*x]``) is reported too and not followed.
@@ -486,9 +491,11 @@ def _duplicate_keys(node: Node | None, path: tuple[Any, ...],
             key = key_node.value
             line = key_node.start_mark.line + 1
             if isinstance(key, str) and key in first_line:
-                yield Issue(_format_path(path + (key,)), line,
-                            f"key {key!r} appears twice in this mapping (first on line "
-                            f"{first_line[key]})")
+                yield Issue(
+                    _format_path(path + (key,)),
+                    line,
+                    f"key {key!r} appears twice in this mapping (first on line {first_line[key]})",
+                )
             elif isinstance(key, str):
                 first_line[key] = line
             yield from _duplicate_keys(value_node, path + (key,), ancestors)
@@ -552,7 +559,7 @@ def _message_of(path: tuple[Any, ...], error: Any) -> tuple[tuple[Any, ...], str
     if kind == "string_pattern_mismatch":
         return path, "an id must be letters, digits, '.', '-' or '_' and start with a letter/digit"
     if kind == "string_type":
-        return path, "must be text (write a number or yes/no in quotes, e.g. \"1\")"
+        return path, 'must be text (write a number or yes/no in quotes, e.g. "1")'
     if kind == "value_error":
         return path, str(error["ctx"]["error"])
     if kind == "too_short":
@@ -590,8 +597,9 @@ def _template_fields(template: str) -> list[str]:
 def _template_pattern(template: str) -> re.Pattern[str]:
     """Return a regex matching every string the template can produce."""
     parts = string.Formatter().parse(template)
-    return re.compile("".join(re.escape(text) + (".+" if name is not None else "")
-                              for text, name, _, _ in parts))
+    return re.compile(
+        "".join(re.escape(text) + (".+" if name is not None else "") for text, name, _, _ in parts)
+    )
 
 
 def _fill(template: str, levels: Mapping[str, str]) -> str:
@@ -616,11 +624,13 @@ class _ClipIndex:
 
     def __contains__(self, clip_id: object) -> bool:
         return clip_id in self.clips or any(
-            isinstance(clip_id, str) and p.fullmatch(clip_id) for p in self.unresolved)
+            isinstance(clip_id, str) and p.fullmatch(clip_id) for p in self.unresolved
+        )
 
 
-def _expand_media(spec: DefinitionSpec, report: Report
-                  ) -> tuple[dict[str, Clip], list[re.Pattern[str]]]:
+def _expand_media(
+    spec: DefinitionSpec, report: Report
+) -> tuple[dict[str, Clip], list[re.Pattern[str]]]:
     clips: dict[str, Clip] = {}
     unresolved: list[re.Pattern[str]] = []
     for clip_id, clip in spec.media.items():
@@ -652,6 +662,8 @@ def _expand_media(spec: DefinitionSpec, report: Report
                 track=_fill(clip.track, levels) if clip.track else None,
             )
     return clips, unresolved
+
+
 def _expand_trials(spec: DefinitionSpec, report: Report) -> list[tuple[Trial, ...]]:
     """Return each block's trials, in block order (a list: block ids may repeat by mistake)."""
     out: list[tuple[Trial, ...]] = []
@@ -666,8 +678,15 @@ def _expand_trials(spec: DefinitionSpec, report: Report) -> list[tuple[Trial, ..
                 trials.extend(_listed_trial(block, t, practice=False) for t in block.trials)
         elif isinstance(block, PairwiseBlock):
             for pair in block.pairs:
-                trials.append(Trial(id=pair.id, block=block.id, kind="pairwise",
-                                    levels=dict(pair.levels), stimuli=pair.stimuli))
+                trials.append(
+                    Trial(
+                        id=pair.id,
+                        block=block.id,
+                        kind="pairwise",
+                        levels=dict(pair.levels),
+                        stimuli=pair.stimuli,
+                    )
+                )
         else:
             for q in block.questions:
                 trials.append(Trial(id=q.id, block=block.id, kind="question", question=q))
@@ -676,8 +695,15 @@ def _expand_trials(spec: DefinitionSpec, report: Report) -> list[tuple[Trial, ..
 
 
 def _listed_trial(block: ForcedChoiceBlock, t: TrialSpec, *, practice: bool) -> Trial:
-    return Trial(id=t.id, block=block.id, kind="forced_choice", practice=practice,
-                 levels=dict(t.levels), context=t.context, target=t.target)
+    return Trial(
+        id=t.id,
+        block=block.id,
+        kind="forced_choice",
+        practice=practice,
+        levels=dict(t.levels),
+        context=t.context,
+        target=t.target,
+    )
 
 
 def _factorial_trials(
@@ -692,20 +718,28 @@ def _factorial_trials(
     for key, templates in (("id", [fs.id]), ("context", fs.context), ("target", [fs.target])):
         extra = {f for t in templates for f in _template_fields(t)} - set(fs.factorial)
         if extra:
-            report(path + (key,), f"template names {', '.join(sorted(extra))}, "
-                                  "which is not a factor of this factorial")
+            report(
+                path + (key,),
+                f"template names {', '.join(sorted(extra))}, "
+                "which is not a factor of this factorial",
+            )
             return []
     return [
         Trial(
-            id=_fill(fs.id, levels), block=block.id, kind="forced_choice", levels=levels,
-            context=tuple(_fill(c, levels) for c in fs.context), target=_fill(fs.target, levels),
+            id=_fill(fs.id, levels),
+            block=block.id,
+            kind="forced_choice",
+            levels=levels,
+            context=tuple(_fill(c, levels) for c in fs.context),
+            target=_fill(fs.target, levels),
         )
         for levels in _factorial(spec, fs.factorial)
     ]
 
 
-def _duplicates(values: Sequence[str | None], path: tuple[Any, ...], what: str,
-                field: str = "id") -> Iterator[tuple[tuple[Any, ...], str]]:
+def _duplicates(
+    values: Sequence[str | None], path: tuple[Any, ...], what: str, field: str = "id"
+) -> Iterator[tuple[tuple[Any, ...], str]]:
     """Yield (path of the repeated field, message) for each value seen before; skip None."""
     seen: set[str] = set()
     for i, value in enumerate(values):
@@ -716,15 +750,20 @@ def _duplicates(values: Sequence[str | None], path: tuple[Any, ...], what: str,
         seen.add(value)
 
 
-def _check(spec: DefinitionSpec, clips: Container[str],
-           expanded: Sequence[tuple[Trial, ...]], report: Report) -> None:
+def _check(
+    spec: DefinitionSpec,
+    clips: Container[str],
+    expanded: Sequence[tuple[Trial, ...]],
+    report: Report,
+) -> None:
     for path, message in _duplicates([b.id for b in spec.blocks], ("blocks",), "block id"):
         report(path, message)
     for i, q in enumerate(spec.demographics):
         for rel, message in q.problems():
             report(("demographics", i) + rel, message)
-    for path, message in _duplicates([q.id for q in spec.demographics], ("demographics",),
-                                     "question id"):
+    for path, message in _duplicates(
+        [q.id for q in spec.demographics], ("demographics",), "question id"
+    ):
         report(path, message)
     block_ids = {b.id for b in spec.blocks}
     for i, lst in enumerate(spec.lists):
@@ -753,20 +792,26 @@ def _check(spec: DefinitionSpec, clips: Container[str],
             for q, question in enumerate(block.questions):
                 for rel, message in question.problems():
                     report(path + ("questions", q) + rel, message)
-            for p, message in _duplicates([q.id for q in block.questions],
-                                          path + ("questions",), "question id"):
+            for p, message in _duplicates(
+                [q.id for q in block.questions], path + ("questions",), "question id"
+            ):
                 report(p, message)
 
 
-def _check_forced_choice(spec: DefinitionSpec, block: ForcedChoiceBlock,
-                         trials: Sequence[Trial], clips: Container[str], path: tuple[Any, ...],
-                         report: Report) -> None:
+def _check_forced_choice(
+    spec: DefinitionSpec,
+    block: ForcedChoiceBlock,
+    trials: Sequence[Trial],
+    clips: Container[str],
+    path: tuple[Any, ...],
+    report: Report,
+) -> None:
     """Check choices, and each trial's id, levels and clips where the author wrote them."""
-    for p, message in _duplicates([c.id for c in block.choices], path + ("choices",),
-                                  "choice id"):
+    for p, message in _duplicates([c.id for c in block.choices], path + ("choices",), "choice id"):
         report(p, message)
-    for p, message in _duplicates([c.key for c in block.choices], path + ("choices",), "key",
-                                  field="key"):
+    for p, message in _duplicates(
+        [c.key for c in block.choices], path + ("choices",), "key", field="key"
+    ):
         report(p, message)
     seen: set[str] = set()
     listed = () if isinstance(block.trials, FactorialSpec) else block.trials
@@ -779,12 +824,24 @@ def _check_forced_choice(spec: DefinitionSpec, block: ForcedChoiceBlock,
             _check_levels(spec, t.levels, at, f"trial {t.id}", report)
             _check_clips(t, at, f"trial {t.id}", clips, report)
     if isinstance(block.trials, FactorialSpec):
-        _check_factorial(block.trials, [t for t in trials if not t.practice], seen, clips,
-                         path + ("trials",), report)
+        _check_factorial(
+            block.trials,
+            [t for t in trials if not t.practice],
+            seen,
+            clips,
+            path + ("trials",),
+            report,
+        )
 
 
-def _check_factorial(fs: FactorialSpec, trials: Sequence[Trial], seen: set[str],
-                     clips: Container[str], path: tuple[Any, ...], report: Report) -> None:
+def _check_factorial(
+    fs: FactorialSpec,
+    trials: Sequence[Trial],
+    seen: set[str],
+    clips: Container[str],
+    path: tuple[Any, ...],
+    report: Report,
+) -> None:
     """Check the trials a factorial made, once per template rather than once per trial."""
     repeated = []
     for trial in trials:
@@ -792,8 +849,11 @@ def _check_factorial(fs: FactorialSpec, trials: Sequence[Trial], seen: set[str],
             repeated.append(trial.id)
         seen.add(trial.id)
     if repeated:
-        report(path + ("id",), f"the id template gives trial id(s) {_some(repeated)} twice; "
-                               "name every factor of the factorial in it")
+        report(
+            path + ("id",),
+            f"the id template gives trial id(s) {_some(repeated)} twice; "
+            "name every factor of the factorial in it",
+        )
     plays = [(("context", j), [t.context[j] for t in trials]) for j in range(len(fs.context))]
     plays.append((("target",), [t.target or "" for t in trials]))
     for rel, clip_ids in plays:
@@ -808,11 +868,15 @@ def _some(values: Sequence[str], shown: int = 3) -> str:
     return text + (f" and {len(values) - shown} more" if len(values) > shown else "")
 
 
-def _check_pairwise(spec: DefinitionSpec, block: PairwiseBlock, clips: Container[str],
-                    path: tuple[Any, ...], report: Report) -> None:
+def _check_pairwise(
+    spec: DefinitionSpec,
+    block: PairwiseBlock,
+    clips: Container[str],
+    path: tuple[Any, ...],
+    report: Report,
+) -> None:
     """Check each pair's id, levels, stimuli and their clips."""
-    for p, message in _duplicates([pair.id for pair in block.pairs], path + ("pairs",),
-                                  "pair id"):
+    for p, message in _duplicates([pair.id for pair in block.pairs], path + ("pairs",), "pair id"):
         report(p, message)
     for p, pair in enumerate(block.pairs):
         at = path + ("pairs", p)
@@ -820,17 +884,24 @@ def _check_pairwise(spec: DefinitionSpec, block: PairwiseBlock, clips: Container
         for s, stim in enumerate(pair.stimuli):
             stim_at = at + ("stimuli", s)
             if stim.condition not in block.conditions:
-                report(stim_at + ("condition",),
-                       f"condition {stim.condition!r} is not one of the block's "
-                       f"conditions ({', '.join(block.conditions)})")
+                report(
+                    stim_at + ("condition",),
+                    f"condition {stim.condition!r} is not one of the block's "
+                    f"conditions ({', '.join(block.conditions)})",
+                )
             _check_levels(spec, stim.levels, stim_at, f"stimulus {stim.id}", report)
             _check_clips(stim, stim_at, f"stimulus {stim.id}", clips, report)
         if pair.stimuli[0].id == pair.stimuli[1].id:
             report(at + ("stimuli", 1, "id"), "the two stimuli need different ids")
 
 
-def _check_clips(item: TrialSpec | Stimulus, path: tuple[Any, ...], what: str,
-                 clips: Container[str], report: Report) -> None:
+def _check_clips(
+    item: TrialSpec | Stimulus,
+    path: tuple[Any, ...],
+    what: str,
+    clips: Container[str],
+    report: Report,
+) -> None:
     for j, clip_id in enumerate(item.context):
         if clip_id not in clips:
             report(path + ("context", j), f"{what} plays clip {clip_id!r}, which is not in `media`")
@@ -838,12 +909,20 @@ def _check_clips(item: TrialSpec | Stimulus, path: tuple[Any, ...], what: str,
         report(path + ("target",), f"{what} plays clip {item.target!r}, which is not in `media`")
 
 
-def _check_levels(spec: DefinitionSpec, levels: Mapping[str, str], path: tuple[Any, ...],
-                  what: str, report: Report) -> None:
+def _check_levels(
+    spec: DefinitionSpec,
+    levels: Mapping[str, str],
+    path: tuple[Any, ...],
+    what: str,
+    report: Report,
+) -> None:
     for name, level in levels.items():
         at = path + ("levels", name)
         if name not in spec.factors:
             report(at, f"{what} sets unknown factor {name!r}")
         elif level not in spec.factors[name].levels:
-            report(at, f"{what} sets {name}={level!r}, not a level of {name} "
-                       f"({', '.join(spec.factors[name].levels)})")
+            report(
+                at,
+                f"{what} sets {name}={level!r}, not a level of {name} "
+                f"({', '.join(spec.factors[name].levels)})",
+            )

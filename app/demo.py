@@ -15,17 +15,29 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import imageio_ffmpeg
-
 from ruamel.yaml import YAML
 
 from app.definition import Definition, load_definition
 
 # Okabe-Ito colours, the same per emotion everywhere in avlab.
-LEVEL_COLOURS = {"neutral": "0x999999", "happy": "0xE69F00", "sad": "0x0072B2",
-                 "angry": "0xD55E00", "surprise": "0xCC79A7", "fear": "0x009E73",
-                 "disgust": "0xF0E442"}
-LEVEL_TONES = {"neutral": 220, "happy": 330, "sad": 196, "angry": 262, "surprise": 392,
-               "fear": 294, "disgust": 175}
+LEVEL_COLOURS = {
+    "neutral": "0x999999",
+    "happy": "0xE69F00",
+    "sad": "0x0072B2",
+    "angry": "0xD55E00",
+    "surprise": "0xCC79A7",
+    "fear": "0x009E73",
+    "disgust": "0xF0E442",
+}
+LEVEL_TONES = {
+    "neutral": 220,
+    "happy": 330,
+    "sad": 196,
+    "angry": 262,
+    "surprise": 392,
+    "fear": 294,
+    "disgust": 175,
+}
 
 
 def _levels_in(clip_id: str, levels: list[str]) -> list[str]:
@@ -33,19 +45,49 @@ def _levels_in(clip_id: str, levels: list[str]) -> list[str]:
     return [part for part in clip_id.split("_") if part in levels]
 
 
-def placeholder_command(clip_id: str, out: Path, *, seconds: float, colour: str, tone: int,
-                        text: bool = True) -> list[str]:
+def placeholder_command(
+    clip_id: str, out: Path, *, seconds: float, colour: str, tone: int, text: bool = True
+) -> list[str]:
     """Return the ffmpeg command that writes one placeholder clip."""
     video = f"color=c={colour}:s=320x240:r=30:d={seconds}"
     if text:
         label = clip_id.replace("_", " ")
-        video += (f",drawtext=text='{label}':fontcolor=white:fontsize=18:box=1:"
-                  "boxcolor=black@0.5:x=(w-text_w)/2:y=(h-text_h)/2")
+        video += (
+            f",drawtext=text='{label}':fontcolor=white:fontsize=18:box=1:"
+            "boxcolor=black@0.5:x=(w-text_w)/2:y=(h-text_h)/2"
+        )
     audio = f"sine=f={tone}:d={seconds},volume=0.2"
-    return [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-y",
-            "-f", "lavfi", "-i", video, "-f", "lavfi", "-i", audio, "-shortest",
-            "-c:v", "libvpx-vp9", "-deadline", "realtime", "-cpu-used", "8", "-b:v", "200k",
-            "-pix_fmt", "yuv420p", "-c:a", "libopus", "-b:a", "48k", str(out)]
+    return [
+        imageio_ffmpeg.get_ffmpeg_exe(),
+        "-hide_banner",
+        "-loglevel",
+        "error",
+        "-y",
+        "-f",
+        "lavfi",
+        "-i",
+        video,
+        "-f",
+        "lavfi",
+        "-i",
+        audio,
+        "-shortest",
+        "-c:v",
+        "libvpx-vp9",
+        "-deadline",
+        "realtime",
+        "-cpu-used",
+        "8",
+        "-b:v",
+        "200k",
+        "-pix_fmt",
+        "yuv420p",
+        "-c:a",
+        "libopus",
+        "-b:a",
+        "48k",
+        str(out),
+    ]
 
 
 def make_placeholder_media(
@@ -84,8 +126,9 @@ def make_placeholder_media(
         cmd = placeholder_command(clip_id, out, seconds=seconds, colour=colour, tone=tone)
         if subprocess.run(cmd, capture_output=True, check=False).returncode != 0:
             # No usable font on this machine: the colour and tone still tell the levels.
-            cmd = placeholder_command(clip_id, out, seconds=seconds, colour=colour, tone=tone,
-                                      text=False)
+            cmd = placeholder_command(
+                clip_id, out, seconds=seconds, colour=colour, tone=tone, text=False
+            )
             subprocess.run(cmd, capture_output=True, check=True)
         if progress:
             progress(f"made {out.name}")

@@ -52,5 +52,8 @@ def register(app: Flask) -> None:
     @app.errorhandler(Exception)
     def unexpected(exc: Exception) -> tuple[Response | str, int]:
         current_app.logger.exception("unhandled error on %s %s", request.method, request.path)
-        return _answer(500, "internal_error", "Something went wrong on the server; "
-                                             "nothing was stored by this request.")
+        return _answer(
+            500,
+            "internal_error",
+            "Something went wrong on the server; nothing was stored by this request.",
+        )

@@ -26,8 +26,19 @@ from app.models import Answer, Experiment, Participant, Presentation
 from app.services.definitions import definition_of
 
 EXPORT_FORMAT = "avlab-export/1"
-LEADING_COLUMNS = ("experiment", "participant", "block", "kind", "trial", "position", "response",
-                   "rt_ms", "replays", "presented_at", "answered_at")
+LEADING_COLUMNS = (
+    "experiment",
+    "participant",
+    "block",
+    "kind",
+    "trial",
+    "position",
+    "response",
+    "rt_ms",
+    "replays",
+    "presented_at",
+    "answered_at",
+)
 PLAYBACK_COLUMNS = ("onset_lag_ms", "played_to_end", "stalls", "autoplay_blocked", "excluded")
 PAIRWISE_COLUMNS = ("pair", "first", "chosen", "chosen_condition")
 PARTICIPANT_TAIL = ("started_at", "completed_at", "status", "list")
@@ -47,8 +58,9 @@ def iso(value: datetime | None) -> str:
     """Format a timestamp as UTC ISO 8601 with milliseconds and a Z, or empty."""
     if value is None:
         return ""
-    return value.astimezone(UTC).strftime("%Y-%m-%dT%H:%M:%S.") + \
-        f"{value.microsecond // 1000:03d}Z"
+    return (
+        value.astimezone(UTC).strftime("%Y-%m-%dT%H:%M:%S.") + f"{value.microsecond // 1000:03d}Z"
+    )
 
 
 def _flag(value: bool | None) -> str:
@@ -66,9 +78,11 @@ def excluded_by(rules: Sequence[ExclusionRule], answer: Answer) -> str:
             "target_not_played_to_end": answer.played_to_end is False,
             "autoplay_blocked": answer.autoplay_blocked is True,
             "media_error": bool(answer.media_error),
-            "stalls_over": answer.stalls is not None and rule.max is not None
+            "stalls_over": answer.stalls is not None
+            and rule.max is not None
             and answer.stalls > rule.max,
-            "onset_lag_over": answer.onset_lag_ms is not None and rule.max is not None
+            "onset_lag_over": answer.onset_lag_ms is not None
+            and rule.max is not None
             and answer.onset_lag_ms > rule.max,
         }[rule.rule]
         if broken:
@@ -76,26 +90,40 @@ def excluded_by(rules: Sequence[ExclusionRule], answer: Answer) -> str:
     return ""
 
 
-def answer_row(definition: Definition, slug: str, public_id: str, p: Presentation,
-               a: Answer, trial: Trial) -> list[str]:
+def answer_row(
+    definition: Definition, slug: str, public_id: str, p: Presentation, a: Answer, trial: Trial
+) -> list[str]:
     """Return one answers.csv row."""
     block = definition.block(p.block)
-    fields = kind_of(p.kind).export_fields(Context(trial=trial, block=block, first=p.first),
-                                           a.response)
+    fields = kind_of(p.kind).export_fields(
+        Context(trial=trial, block=block, first=p.first), a.response
+    )
     rules = definition.spec.exclusions if p.kind != "question" else ()
     return [
-        slug, public_id, p.block, p.kind, p.trial, str(p.position), a.response or "",
-        _number(a.rt_ms), str(a.replays), iso(a.presented_at), iso(a.answered_at),
+        slug,
+        public_id,
+        p.block,
+        p.kind,
+        p.trial,
+        str(p.position),
+        a.response or "",
+        _number(a.rt_ms),
+        str(a.replays),
+        iso(a.presented_at),
+        iso(a.answered_at),
         *(trial.levels.get(f, "") for f in definition.factor_names),
-        _number(a.onset_lag_ms), _flag(a.played_to_end),
-        "" if a.stalls is None else str(a.stalls), _flag(a.autoplay_blocked),
+        _number(a.onset_lag_ms),
+        _flag(a.played_to_end),
+        "" if a.stalls is None else str(a.stalls),
+        _flag(a.autoplay_blocked),
         excluded_by(rules, a),
         *(fields.get(c, "") for c in PAIRWISE_COLUMNS),
     ]
 
 
-def iter_answer_rows(session: Session, experiment: Experiment, *, practice: bool = False
-                     ) -> Iterator[list[str]]:
+def iter_answer_rows(
+    session: Session, experiment: Experiment, *, practice: bool = False
+) -> Iterator[list[str]]:
     """Yield the experiment's answer rows, by participant then session order."""
     definition = definition_of(experiment)
     trials = {(t.block, t.id): t for ts in definition.trials.values() for t in ts}
@@ -108,21 +136,38 @@ def iter_answer_rows(session: Session, experiment: Experiment, *, practice: bool
         .execution_options(yield_per=2000)
     )
     for public_id, presentation, answer in session.execute(query):
-        yield answer_row(definition, experiment.slug, public_id, presentation, answer,
-                         trials[(presentation.block, presentation.trial)])
+        yield answer_row(
+            definition,
+            experiment.slug,
+            public_id,
+            presentation,
+            answer,
+            trials[(presentation.block, presentation.trial)],
+        )
 
 
 def iter_participant_rows(session: Session, experiment: Experiment) -> Iterator[list[str]]:
     """Yield one participants.csv row per participant who started."""
     definition = definition_of(experiment)
     questions = [q.id for q in definition.spec.demographics]
-    query = (sa.select(Participant).where(Participant.experiment_id == experiment.id,
-                                          Participant.status.in_(("started", "completed")))
-             .order_by(Participant.public_id))
+    query = (
+        sa.select(Participant)
+        .where(
+            Participant.experiment_id == experiment.id,
+            Participant.status.in_(("started", "completed")),
+        )
+        .order_by(Participant.public_id)
+    )
     for p in session.scalars(query):
         answers = p.demographics or {}
-        yield [p.public_id, *(str(answers.get(q, "")) for q in questions),
-               iso(p.started_at), iso(p.completed_at), p.status, p.list_id or ""]
+        yield [
+            p.public_id,
+            *(str(answers.get(q, "")) for q in questions),
+            iso(p.started_at),
+            iso(p.completed_at),
+            p.status,
+            p.list_id or "",
+        ]
 
 
 @dataclass(frozen=True)
@@ -159,11 +204,15 @@ def write_export(session: Session, experiment: Experiment, out_dir: Path) -> lis
     columns = answer_columns(definition)
     n = _write_csv(out_dir / "answers.csv", columns, iter_answer_rows(session, experiment))
     files.append(_describe(out_dir / "answers.csv", n))
-    n = _write_csv(out_dir / "practice.csv", columns,
-                   iter_answer_rows(session, experiment, practice=True))
+    n = _write_csv(
+        out_dir / "practice.csv", columns, iter_answer_rows(session, experiment, practice=True)
+    )
     files.append(_describe(out_dir / "practice.csv", n))
-    n = _write_csv(out_dir / "participants.csv", participant_columns(definition),
-                   iter_participant_rows(session, experiment))
+    n = _write_csv(
+        out_dir / "participants.csv",
+        participant_columns(definition),
+        iter_participant_rows(session, experiment),
+    )
     files.append(_describe(out_dir / "participants.csv", n))
     (out_dir / "experiment.yaml").write_text(experiment.definition_yaml, encoding="utf-8")
     files.append(_describe(out_dir / "experiment.yaml", None))
@@ -174,8 +223,7 @@ def write_export(session: Session, experiment: Experiment, out_dir: Path) -> lis
         "factors": list(definition.factor_names),
         "files": [f.__dict__ for f in files],
     }
-    (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n",
-                                           encoding="utf-8")
+    (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
     return files
 
 

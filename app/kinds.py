@@ -43,6 +43,7 @@ class Kind:
     """Base of the kinds; subclasses set ``name`` and implement the two methods."""
 
     name: ClassVar[str]
+    plays_media: ClassVar[bool] = True  # False: no playback log is kept for its answers
 
     def normalise(self, ctx: Context, response: Any) -> str:
         """Return the response as stored, or raise AnswerInvalid naming the problem."""
@@ -97,14 +98,19 @@ class Pairwise(Kind):
     def export_fields(self, ctx: Context, stored: str | None) -> dict[str, str]:
         first, _ = self._sides(ctx)
         condition = {s.id: s.condition for s in ctx.trial.stimuli}
-        return {"pair": ctx.trial.id, "first": first, "chosen": stored or "",
-                "chosen_condition": condition.get(stored or "", "")}
+        return {
+            "pair": ctx.trial.id,
+            "first": first,
+            "chosen": stored or "",
+            "chosen_condition": condition.get(stored or "", ""),
+        }
 
 
 class QuestionKind(Kind):
     """One item of a questionnaire block."""
 
     name = "question"
+    plays_media = False
 
     def normalise(self, ctx: Context, response: Any) -> str:
         question = ctx.trial.question

@@ -61,8 +61,10 @@ def sniff(path: Path) -> tuple[str, str]:
         if isinstance(doc, dict) and doc.get("format") == "avlab-fap-track":
             return "json", "application/json"
         raise MediaError(f"{path.name}: a JSON file that is not an avlab-fap-track")
-    raise MediaError(f"{path.name}: not a recognised media file (WebM, MP4, WAV, Ogg, MP3 "
-                     "or an avlab-fap-track JSON)")
+    raise MediaError(
+        f"{path.name}: not a recognised media file (WebM, MP4, WAV, Ogg, MP3 "
+        "or an avlab-fap-track JSON)"
+    )
 
 
 def _ffmpeg() -> str:
@@ -71,8 +73,9 @@ def _ffmpeg() -> str:
 
 def _probe(path: Path) -> str:
     # ffmpeg without an output prints the stream list on stderr and exits 1: that is expected.
-    result = subprocess.run([_ffmpeg(), "-hide_banner", "-i", str(path)],
-                            capture_output=True, text=True, check=False)
+    result = subprocess.run(
+        [_ffmpeg(), "-hide_banner", "-i", str(path)], capture_output=True, text=True, check=False
+    )
     return result.stderr
 
 
@@ -106,15 +109,32 @@ def mux(video: Path, audio: Path, out_dir: Path) -> Path:
     audio_ext, audio_mime = sniff(audio)
     if not audio_mime.startswith("audio/"):
         raise MediaError(f"{audio.name}: the audio of a muxed clip must be an audio file")
-    codec = ["-c:a", "libopus", "-b:a", "96k"] if ext == "webm" else ["-c:a", "aac", "-b:a",
-                                                                       "128k"]
+    codec = ["-c:a", "libopus", "-b:a", "96k"] if ext == "webm" else ["-c:a", "aac", "-b:a", "128k"]
     out = out_dir / f"muxed-{hashlib.sha256(str((video, audio)).encode()).hexdigest()[:16]}.{ext}"
-    cmd = [_ffmpeg(), "-hide_banner", "-loglevel", "error", "-y", "-i", str(video), "-i",
-           str(audio), "-map", "0:v:0", "-map", "1:a:0", "-c:v", "copy", *codec, str(out)]
+    cmd = [
+        _ffmpeg(),
+        "-hide_banner",
+        "-loglevel",
+        "error",
+        "-y",
+        "-i",
+        str(video),
+        "-i",
+        str(audio),
+        "-map",
+        "0:v:0",
+        "-map",
+        "1:a:0",
+        "-c:v",
+        "copy",
+        *codec,
+        str(out),
+    ]
     result = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if result.returncode != 0:
-        raise MediaError(f"muxing {video.name} with {audio.name} failed: "
-                         f"{result.stderr.strip()[-300:]}")
+        raise MediaError(
+            f"muxing {video.name} with {audio.name} failed: {result.stderr.strip()[-300:]}"
+        )
     return out
 
 
@@ -135,8 +155,9 @@ class MediaStore:
 
     def path_for(self, sha256: str, extension: str) -> Path:
         """Return where a file with this hash and extension lives."""
-        if not re.fullmatch(r"[0-9a-f]{64}", sha256) or not re.fullmatch(r"[a-z0-9]{2,5}",
-                                                                           extension):
+        if not re.fullmatch(r"[0-9a-f]{64}", sha256) or not re.fullmatch(
+            r"[a-z0-9]{2,5}", extension
+        ):
             raise MediaError("not a media file name")
         return self.root / sha256[:2] / f"{sha256}.{extension}"
 

@@ -29,15 +29,27 @@ MediaUrl = Callable[[MediaFile], str]
 
 def question_doc(q: Question) -> dict[str, Any]:
     """Return what the browser needs to ask a question."""
-    return {"id": q.id, "type": q.type, "text": q.text, "required": q.required,
-            "options": [{"id": o.id, "label": o.label} for o in q.options],
-            "min": q.min, "max": q.max, "min_label": q.min_label, "max_label": q.max_label}
+    return {
+        "id": q.id,
+        "type": q.type,
+        "text": q.text,
+        "required": q.required,
+        "options": [{"id": o.id, "label": o.label} for o in q.options],
+        "min": q.min,
+        "max": q.max,
+        "min_label": q.min_label,
+        "max_label": q.max_label,
+    }
 
 
 def _block_doc(definition: Definition, block_id: str, participant: Participant) -> dict[str, Any]:
     block = definition.block(block_id)
-    doc: dict[str, Any] = {"id": block.id, "kind": block.kind, "title": block.title,
-                           "instructions": block.instructions}
+    doc: dict[str, Any] = {
+        "id": block.id,
+        "kind": block.kind,
+        "title": block.title,
+        "instructions": block.instructions,
+    }
     if isinstance(block, ForcedChoiceBlock):
         order = (participant.choice_orders or {}).get(block.id) or [c.id for c in block.choices]
         by_id = {c.id: c for c in block.choices}
@@ -46,8 +58,7 @@ def _block_doc(definition: Definition, block_id: str, participant: Participant) 
         keys = [c.key for c in block.choices]
         fixed = block.choice_order == "fixed"
         doc["choices"] = [
-            {"id": cid, "label": by_id[cid].label,
-             "key": by_id[cid].key if fixed else keys[i]}
+            {"id": cid, "label": by_id[cid].label, "key": by_id[cid].key if fixed else keys[i]}
             for i, cid in enumerate(order)
         ]
     if isinstance(block, ForcedChoiceBlock | PairwiseBlock):
@@ -60,25 +71,37 @@ def _block_doc(definition: Definition, block_id: str, participant: Participant) 
 
 
 def _clip_doc(record: ClipRecord, media_url: MediaUrl) -> dict[str, Any]:
-    doc = {"type": record.clip_type, "url": media_url(record.media),
-           "mime": record.media.mime_type, "duration_s": record.media.duration_s}
+    doc = {
+        "type": record.clip_type,
+        "url": media_url(record.media),
+        "mime": record.media.mime_type,
+        "duration_s": record.media.duration_s,
+    }
     if record.track is not None:
         doc["track_url"] = media_url(record.track)
     return doc
 
 
-def _sequence(clip_ids: list[str], clips: dict[str, ClipRecord], media_url: MediaUrl
-              ) -> list[dict[str, Any]]:
+def _sequence(
+    clip_ids: list[str], clips: dict[str, ClipRecord], media_url: MediaUrl
+) -> list[dict[str, Any]]:
     docs = [_clip_doc(clips[c], media_url) for c in clip_ids]
     if docs:
         docs[-1]["target"] = True  # the clip judged; answering waits for its end
     return docs
 
 
-def _item_doc(p: Presentation, trial: Trial, clips: dict[str, ClipRecord], media_url: MediaUrl,
-              answered: bool) -> dict[str, Any]:
-    doc: dict[str, Any] = {"seq": p.seq, "block": p.block, "kind": p.kind,
-                           "position": p.position, "practice": p.practice, "answered": answered}
+def _item_doc(
+    p: Presentation, trial: Trial, clips: dict[str, ClipRecord], media_url: MediaUrl, answered: bool
+) -> dict[str, Any]:
+    doc: dict[str, Any] = {
+        "seq": p.seq,
+        "block": p.block,
+        "kind": p.kind,
+        "position": p.position,
+        "practice": p.practice,
+        "answered": answered,
+    }
     if p.kind == "forced_choice":
         doc["clips"] = _sequence([*trial.context, trial.target or ""], clips, media_url)
     elif p.kind == "pairwise":
@@ -94,18 +117,27 @@ def _item_doc(p: Presentation, trial: Trial, clips: dict[str, ClipRecord], media
     return doc
 
 
-def runner_document(session: Session, participant: Participant, media_url: MediaUrl
-                    ) -> dict[str, Any]:
+def runner_document(
+    session: Session, participant: Participant, media_url: MediaUrl
+) -> dict[str, Any]:
     """Return the runner's view of a started session: blocks in order and every plan item."""
     definition = definition_of(participant.experiment)
-    clips = {c.clip_id: c for c in session.scalars(
-        sa.select(ClipRecord).where(ClipRecord.experiment_id == participant.experiment_id))}
+    clips = {
+        c.clip_id: c
+        for c in session.scalars(
+            sa.select(ClipRecord).where(ClipRecord.experiment_id == participant.experiment_id)
+        )
+    }
     rows = session.execute(
-        sa.select(Presentation, Answer.id).outerjoin(Answer)
-        .where(Presentation.participant_id == participant.id).order_by(Presentation.seq)
+        sa.select(Presentation, Answer.id)
+        .outerjoin(Answer)
+        .where(Presentation.participant_id == participant.id)
+        .order_by(Presentation.seq)
     ).all()
-    items = [_item_doc(p, definition.trial(p.block, p.trial), clips, media_url, aid is not None)
-             for p, aid in rows]
+    items = [
+        _item_doc(p, definition.trial(p.block, p.trial), clips, media_url, aid is not None)
+        for p, aid in rows
+    ]
     answered = sum(1 for i in items if i["answered"])
     completion = definition.spec.completion
     return {
@@ -117,7 +149,11 @@ def runner_document(session: Session, participant: Participant, media_url: Media
         "items": items,
         "answered": answered,
         "total": len(items),
-        "completion": {"message": completion.message, "code": completion.code,
-                       "redirect_url": completion.redirect_url}
-        if participant.status == "completed" else None,
+        "completion": {
+            "message": completion.message,
+            "code": completion.code,
+            "redirect_url": completion.redirect_url,
+        }
+        if participant.status == "completed"
+        else None,
     }

@@ -37,8 +37,11 @@ def _backends() -> list[str]:
 
 def _pg_url() -> str:
     url = os.environ["TEST_DATABASE_URL"]
-    url = url.replace("postgresql://", "postgresql+psycopg://", 1) if url.startswith(
-        "postgresql://") else url
+    url = (
+        url.replace("postgresql://", "postgresql+psycopg://", 1)
+        if url.startswith("postgresql://")
+        else url
+    )
     joiner = "&" if "?" in url else "?"
     # Everything the tests make lives in their own schema of the test database.
     return f"{url}{joiner}options=-csearch_path%3D{PG_SCHEMA}"
@@ -48,8 +51,14 @@ def _migrate(url: str, instance: Path) -> None:
     from app import create_app
     from app.cli import upgrade_database
 
-    app = create_app({"TESTING": True, "SECRET_KEY": "x", "SQLALCHEMY_DATABASE_URI": url,
-                      "MEDIA_FOLDER": str(instance / "media")})
+    app = create_app(
+        {
+            "TESTING": True,
+            "SECRET_KEY": "x",
+            "SQLALCHEMY_DATABASE_URI": url,
+            "MEDIA_FOLDER": str(instance / "media"),
+        }
+    )
     with app.app_context():
         upgrade_database()
         from app.extensions import db
@@ -58,16 +67,18 @@ def _migrate(url: str, instance: Path) -> None:
 
 
 @pytest.fixture(scope="session", params=_backends())
-def database_template(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
-                      ) -> dict[str, Any]:
+def database_template(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> dict[str, Any]:
     """A migrated database per backend: an SQLite file to copy, or the PostgreSQL schema."""
     instance = tmp_path_factory.mktemp("template")
     if request.param == "sqlite":
         path = instance / "template.sqlite3"
         _migrate(f"sqlite:///{path}", instance)
         return {"backend": "sqlite", "path": path}
-    engine = sa.create_engine(os.environ["TEST_DATABASE_URL"].replace(
-        "postgresql://", "postgresql+psycopg://", 1))
+    engine = sa.create_engine(
+        os.environ["TEST_DATABASE_URL"].replace("postgresql://", "postgresql+psycopg://", 1)
+    )
     with engine.begin() as conn:
         conn.execute(sa.text(f"DROP SCHEMA IF EXISTS {PG_SCHEMA} CASCADE"))
         conn.execute(sa.text(f"CREATE SCHEMA {PG_SCHEMA}"))
@@ -84,12 +95,23 @@ def database_url_for(template: dict[str, Any], tmp_path: Path) -> str:
         return f"sqlite:///{path}"
     engine = sa.create_engine(template["url"])
     with engine.begin() as conn:
-        tables = conn.execute(sa.text(
-            "SELECT tablename FROM pg_tables WHERE schemaname = :s AND tablename != "
-            "'alembic_version'"), {"s": PG_SCHEMA}).scalars().all()
+        tables = (
+            conn.execute(
+                sa.text(
+                    "SELECT tablename FROM pg_tables WHERE schemaname = :s AND tablename != "
+                    "'alembic_version'"
+                ),
+                {"s": PG_SCHEMA},
+            )
+            .scalars()
+            .all()
+        )
         if tables:
-            conn.execute(sa.text("TRUNCATE " + ", ".join(f'"{t}"' for t in tables)
-                                 + " RESTART IDENTITY CASCADE"))
+            conn.execute(
+                sa.text(
+                    "TRUNCATE " + ", ".join(f'"{t}"' for t in tables) + " RESTART IDENTITY CASCADE"
+                )
+            )
     engine.dispose()
     return template["url"]
 
@@ -101,8 +123,15 @@ def app(database_template: dict[str, Any], tmp_path: Path) -> Iterator[Flask]:
     from app.extensions import db
 
     url = database_url_for(database_template, tmp_path)
-    app = create_app({"TESTING": True, "SECRET_KEY": "test-secret", "RATELIMIT_ENABLED": False,
-                      "SQLALCHEMY_DATABASE_URI": url, "MEDIA_FOLDER": str(tmp_path / "media")})
+    app = create_app(
+        {
+            "TESTING": True,
+            "SECRET_KEY": "test-secret",
+            "RATELIMIT_ENABLED": False,
+            "SQLALCHEMY_DATABASE_URI": url,
+            "MEDIA_FOLDER": str(tmp_path / "media"),
+        }
+    )
     with app.app_context():
         yield app
         db.session.remove()
@@ -150,8 +179,9 @@ def tutor(app: Flask, tutor_dir: Path, owner: Any) -> Any:
     from app.services.experiments import import_experiment
 
     store = MediaStore(Path(app.config["MEDIA_FOLDER"]))
-    return import_experiment(db.session, tutor_dir / "experiment.yaml", owner=owner,
-                             store=store).experiment
+    return import_experiment(
+        db.session, tutor_dir / "experiment.yaml", owner=owner, store=store
+    ).experiment
 
 
 DEMOGRAPHICS = {"age": "27", "gender": "female", "native_language": "svenska"}
@@ -175,12 +205,15 @@ class ParticipantActions:
         page = self.client.get(f"/p/{token}")
         assert page.status_code == 200
         csrf = _csrf_of(page.get_data(as_text=True))
-        assert self.client.post(f"/p/{token}/consent", data={"csrf_token": csrf}
-                                ).status_code == 303
+        assert self.client.post(f"/p/{token}/consent", data={"csrf_token": csrf}).status_code == 303
         page = self.client.get(f"/p/{token}")
-        response = self.client.post(f"/p/{token}/start", data={
-            "csrf_token": _csrf_of(page.get_data(as_text=True)),
-            **(DEMOGRAPHICS if demographics is None else demographics)})
+        response = self.client.post(
+            f"/p/{token}/start",
+            data={
+                "csrf_token": _csrf_of(page.get_data(as_text=True)),
+                **(DEMOGRAPHICS if demographics is None else demographics),
+            },
+        )
         assert response.status_code == 303, response.get_data(as_text=True)
 
     def started(self, experiment: Any) -> str:
@@ -195,15 +228,26 @@ class ParticipantActions:
         assert response.status_code == 200, response.get_json()
         return response.get_json()
 
-    def answer(self, token: str, seq: int, response: Any, *, key: str | None = None,
-               **fields: Any) -> Any:
+    def answer(
+        self, token: str, seq: int, response: Any, *, key: str | None = None, **fields: Any
+    ) -> Any:
         """POST one answer; return the test client's response."""
-        body = {"idempotency_key": key or f"key-{token[:8]}-{seq:04d}", "seq": seq,
-                "response": response, "rt_ms": 812.5, "replays": 0,
-                "presented_at": "2026-12-11T10:00:00.000Z",
-                "answered_at": "2026-12-11T10:00:02.000Z",
-                "playback": {"onset_lag_ms": 12.0, "played_to_end": True, "stalls": 0,
-                             "autoplay_blocked": False}, **fields}
+        body = {
+            "idempotency_key": key or f"key-{token[:8]}-{seq:04d}",
+            "seq": seq,
+            "response": response,
+            "rt_ms": 812.5,
+            "replays": 0,
+            "presented_at": "2026-12-11T10:00:00.000Z",
+            "answered_at": "2026-12-11T10:00:02.000Z",
+            "playback": {
+                "onset_lag_ms": 12.0,
+                "played_to_end": True,
+                "stalls": 0,
+                "autoplay_blocked": False,
+            },
+            **fields,
+        }
         return self.client.post("/api/answers", json=body, headers={"X-Avlab-Token": token})
 
     def complete(self, token: str, choose: Any = None) -> dict[str, Any]:
@@ -232,8 +276,13 @@ def valid_response(doc: dict[str, Any], item: dict[str, Any], choose: Any = None
     if item["kind"] == "pairwise":
         return "A"
     question = item["question"]
-    return {"yes_no": "yes", "text": "bra test", "scale": 3, "number": 5,
-            "choice": (question["options"] or [{"id": "x"}])[0]["id"]}[question["type"]]
+    return {
+        "yes_no": "yes",
+        "text": "bra test",
+        "scale": 3,
+        "number": 5,
+        "choice": (question["options"] or [{"id": "x"}])[0]["id"],
+    }[question["type"]]
 
 
 def _csrf_of(html: str) -> str:

@@ -8,8 +8,10 @@ ERROR = {"$ref": "#/components/schemas/Error"}
 
 
 def _errors(*codes: int) -> dict[str, Any]:
-    return {str(c): {"description": "refused", "content": {"application/json": {
-        "schema": ERROR}}} for c in codes}
+    return {
+        str(c): {"description": "refused", "content": {"application/json": {"schema": ERROR}}}
+        for c in codes
+    }
 
 
 def openapi_document() -> dict[str, Any]:
@@ -17,111 +19,206 @@ def openapi_document() -> dict[str, Any]:
     token = [{"participantToken": []}]
     return {
         "openapi": "3.1.0",
-        "info": {"title": "avlab participant API", "version": "1",
-                 "description": "What the participant runner talks to. Every error is "
-                                "`{error, message}`; nothing is changed by a refused request."},
+        "info": {
+            "title": "avlab participant API",
+            "version": "1",
+            "description": "What the participant runner talks to. Every error is "
+            "`{error, message}`; nothing is changed by a refused request.",
+        },
         "paths": {
-            "/api/session": {"get": {
-                "operationId": "getSession", "security": token,
-                "summary": "The runner's document: blocks, the stored plan, progress.",
-                "responses": {"200": {"description": "the session", "content": {
-                    "application/json": {"schema": {"$ref": "#/components/schemas/Session"}}}},
-                    **_errors(404, 409)},
-            }},
-            "/api/answers": {"post": {
-                "operationId": "postAnswer", "security": token,
-                "summary": "Store one answer; the same idempotency_key is stored once.",
-                "requestBody": {"required": True, "content": {"application/json": {
-                    "schema": {"$ref": "#/components/schemas/Answer"}}}},
-                "responses": {
-                    "201": {"description": "stored now", "content": {"application/json": {
-                        "schema": {"$ref": "#/components/schemas/Stored"}}}},
-                    "200": {"description": "stored before (a retry)", "content": {
-                        "application/json": {"schema": {"$ref": "#/components/schemas/Stored"}}}},
-                    **_errors(400, 403, 404, 409, 413, 422, 429)},
-            }},
-            "/api/events": {"post": {
-                "operationId": "postEvent", "security": token,
-                "summary": "Report a playback problem or another client event.",
-                "requestBody": {"required": True, "content": {"application/json": {
-                    "schema": {"$ref": "#/components/schemas/Event"}}}},
-                "responses": {"201": {"description": "stored", "content": {
-                    "application/json": {"schema": {"type": "object"}}}},
-                    **_errors(400, 403, 404, 413, 422, 429)},
-            }},
-            "/api/openapi.json": {"get": {
-                "operationId": "getOpenApi", "summary": "This document.",
-                "responses": {"200": {"description": "the document", "content": {
-                    "application/json": {"schema": {"type": "object"}}}}},
-            }},
+            "/api/session": {
+                "get": {
+                    "operationId": "getSession",
+                    "security": token,
+                    "summary": "The runner's document: blocks, the stored plan, progress.",
+                    "responses": {
+                        "200": {
+                            "description": "the session",
+                            "content": {
+                                "application/json": {
+                                    "schema": {"$ref": "#/components/schemas/Session"}
+                                }
+                            },
+                        },
+                        **_errors(404, 409),
+                    },
+                }
+            },
+            "/api/answers": {
+                "post": {
+                    "operationId": "postAnswer",
+                    "security": token,
+                    "summary": "Store one answer; the same idempotency_key is stored once.",
+                    "requestBody": {
+                        "required": True,
+                        "content": {
+                            "application/json": {"schema": {"$ref": "#/components/schemas/Answer"}}
+                        },
+                    },
+                    "responses": {
+                        "201": {
+                            "description": "stored now",
+                            "content": {
+                                "application/json": {
+                                    "schema": {"$ref": "#/components/schemas/Stored"}
+                                }
+                            },
+                        },
+                        "200": {
+                            "description": "stored before (a retry)",
+                            "content": {
+                                "application/json": {
+                                    "schema": {"$ref": "#/components/schemas/Stored"}
+                                }
+                            },
+                        },
+                        **_errors(400, 403, 404, 409, 413, 422, 429),
+                    },
+                }
+            },
+            "/api/events": {
+                "post": {
+                    "operationId": "postEvent",
+                    "security": token,
+                    "summary": "Report a playback problem or another client event.",
+                    "requestBody": {
+                        "required": True,
+                        "content": {
+                            "application/json": {"schema": {"$ref": "#/components/schemas/Event"}}
+                        },
+                    },
+                    "responses": {
+                        "201": {
+                            "description": "stored",
+                            "content": {"application/json": {"schema": {"type": "object"}}},
+                        },
+                        **_errors(400, 403, 404, 413, 422, 429),
+                    },
+                }
+            },
+            "/api/openapi.json": {
+                "get": {
+                    "operationId": "getOpenApi",
+                    "summary": "This document.",
+                    "responses": {
+                        "200": {
+                            "description": "the document",
+                            "content": {"application/json": {"schema": {"type": "object"}}},
+                        }
+                    },
+                }
+            },
         },
         "components": {
-            "securitySchemes": {"participantToken": {
-                "type": "apiKey", "in": "header", "name": "X-Avlab-Token"}},
+            "securitySchemes": {
+                "participantToken": {"type": "apiKey", "in": "header", "name": "X-Avlab-Token"}
+            },
             "schemas": {
-                "Error": {"type": "object", "required": ["error", "message"], "properties": {
-                    "error": {"type": "string"}, "message": {"type": "string"}}},
-                "Session": {"type": "object",
-                            "required": ["participant", "status", "blocks", "items",
-                                         "answered", "total"],
-                            "properties": {
-                                "participant": {"type": "string"},
-                                "status": {"enum": ["started", "completed"]},
-                                "language": {"type": "string"},
-                                "blocks": {"type": "array", "items": {"type": "object"}},
-                                "items": {"type": "array", "items": {
-                                    "$ref": "#/components/schemas/Item"}},
-                                "answered": {"type": "integer"},
-                                "total": {"type": "integer"},
-                                "completion": {"type": ["object", "null"]}}},
-                "Item": {"type": "object",
-                         "required": ["seq", "block", "kind", "position", "practice",
-                                      "answered"],
-                         "properties": {
-                             "seq": {"type": "integer"}, "block": {"type": "string"},
-                             "kind": {"enum": ["forced_choice", "pairwise", "question"]},
-                             "position": {"type": "integer"}, "practice": {"type": "boolean"},
-                             "answered": {"type": "boolean"},
-                             "clips": {"type": "array", "items": {"type": "object"}},
-                             "sides": {"type": "array", "items": {"type": "object"}},
-                             "question": {"type": "object"}}},
-                "Answer": {"type": "object", "required": ["idempotency_key", "seq"],
-                           "properties": {
-                               "idempotency_key": {"type": "string",
-                                                   "pattern": "^[A-Za-z0-9_-]{8,64}$"},
-                               "seq": {"type": "integer", "minimum": 0},
-                               "response": {"type": ["string", "number", "null"],
-                                            "description": "a choice id, A/B, or the answer"},
-                               "rt_ms": {"type": ["number", "null"], "minimum": 0},
-                               "replays": {"type": "integer", "minimum": 0},
-                               "timed_out": {"type": "boolean"},
-                               "presented_at": {"type": ["string", "null"],
-                                                "format": "date-time"},
-                               "answered_at": {"type": ["string", "null"],
-                                               "format": "date-time"},
-                               "sent_at": {"type": ["string", "null"], "format": "date-time"},
-                               "playback": {"$ref": "#/components/schemas/Playback"}}},
-                "Playback": {"type": "object", "properties": {
-                    "onset_lag_ms": {"type": ["number", "null"]},
-                    "played_to_end": {"type": ["boolean", "null"]},
-                    "stalls": {"type": ["integer", "null"], "minimum": 0},
-                    "autoplay_blocked": {"type": ["boolean", "null"]},
-                    "media_error": {"type": ["string", "null"]},
-                    "events": {"type": "array"}}},
-                "Stored": {"type": "object",
-                           "required": ["answer_id", "seq", "stored", "duplicate", "answered",
-                                        "total", "completed"],
-                           "properties": {
-                               "answer_id": {"type": "integer"}, "seq": {"type": "integer"},
-                               "stored": {"type": "boolean"}, "duplicate": {"type": "boolean"},
-                               "answered": {"type": "integer"}, "total": {"type": "integer"},
-                               "completed": {"type": "boolean"},
-                               "completion": {"type": ["object", "null"]}}},
-                "Event": {"type": "object", "required": ["kind"], "properties": {
-                    "kind": {"enum": ["media_error", "media_retry", "autoplay_blocked",
-                                      "visibility", "offline", "online", "resumed"]},
-                    "seq": {"type": ["integer", "null"]},
-                    "detail": {"type": ["object", "null"]}}},
+                "Error": {
+                    "type": "object",
+                    "required": ["error", "message"],
+                    "properties": {"error": {"type": "string"}, "message": {"type": "string"}},
+                },
+                "Session": {
+                    "type": "object",
+                    "required": ["participant", "status", "blocks", "items", "answered", "total"],
+                    "properties": {
+                        "participant": {"type": "string"},
+                        "status": {"enum": ["started", "completed"]},
+                        "language": {"type": "string"},
+                        "blocks": {"type": "array", "items": {"type": "object"}},
+                        "items": {"type": "array", "items": {"$ref": "#/components/schemas/Item"}},
+                        "answered": {"type": "integer"},
+                        "total": {"type": "integer"},
+                        "completion": {"type": ["object", "null"]},
+                    },
+                },
+                "Item": {
+                    "type": "object",
+                    "required": ["seq", "block", "kind", "position", "practice", "answered"],
+                    "properties": {
+                        "seq": {"type": "integer"},
+                        "block": {"type": "string"},
+                        "kind": {"enum": ["forced_choice", "pairwise", "question"]},
+                        "position": {"type": "integer"},
+                        "practice": {"type": "boolean"},
+                        "answered": {"type": "boolean"},
+                        "clips": {"type": "array", "items": {"type": "object"}},
+                        "sides": {"type": "array", "items": {"type": "object"}},
+                        "question": {"type": "object"},
+                    },
+                },
+                "Answer": {
+                    "type": "object",
+                    "required": ["idempotency_key", "seq"],
+                    "properties": {
+                        "idempotency_key": {"type": "string", "pattern": "^[A-Za-z0-9_-]{8,64}$"},
+                        "seq": {"type": "integer", "minimum": 0},
+                        "response": {
+                            "type": ["string", "number", "null"],
+                            "description": "a choice id, A/B, or the answer",
+                        },
+                        "rt_ms": {"type": ["number", "null"], "minimum": 0},
+                        "replays": {"type": "integer", "minimum": 0},
+                        "timed_out": {"type": "boolean"},
+                        "presented_at": {"type": ["string", "null"], "format": "date-time"},
+                        "answered_at": {"type": ["string", "null"], "format": "date-time"},
+                        "sent_at": {"type": ["string", "null"], "format": "date-time"},
+                        "playback": {"$ref": "#/components/schemas/Playback"},
+                    },
+                },
+                "Playback": {
+                    "type": "object",
+                    "properties": {
+                        "onset_lag_ms": {"type": ["number", "null"]},
+                        "played_to_end": {"type": ["boolean", "null"]},
+                        "stalls": {"type": ["integer", "null"], "minimum": 0},
+                        "autoplay_blocked": {"type": ["boolean", "null"]},
+                        "media_error": {"type": ["string", "null"]},
+                        "events": {"type": "array"},
+                    },
+                },
+                "Stored": {
+                    "type": "object",
+                    "required": [
+                        "answer_id",
+                        "seq",
+                        "stored",
+                        "duplicate",
+                        "answered",
+                        "total",
+                        "completed",
+                    ],
+                    "properties": {
+                        "answer_id": {"type": "integer"},
+                        "seq": {"type": "integer"},
+                        "stored": {"type": "boolean"},
+                        "duplicate": {"type": "boolean"},
+                        "answered": {"type": "integer"},
+                        "total": {"type": "integer"},
+                        "completed": {"type": "boolean"},
+                        "completion": {"type": ["object", "null"]},
+                    },
+                },
+                "Event": {
+                    "type": "object",
+                    "required": ["kind"],
+                    "properties": {
+                        "kind": {
+                            "enum": [
+                                "media_error",
+                                "media_retry",
+                                "autoplay_blocked",
+                                "visibility",
+                                "offline",
+                                "online",
+                                "resumed",
+                            ]
+                        },
+                        "seq": {"type": ["integer", "null"]},
+                        "detail": {"type": ["object", "null"]},
+                    },
+                },
             },
         },
     }

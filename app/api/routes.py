@@ -48,13 +48,11 @@ def _participant() -> Participant:
 
 
 def _json_body() -> Any:
-    if request.content_length and request.content_length > current_app.config[
-            "MAX_ANSWER_BYTES"]:
+    if request.content_length and request.content_length > current_app.config["MAX_ANSWER_BYTES"]:
         raise ApiError(413, "too_large", "the request body is too large")
     body = request.get_json(silent=True)
     if body is None:
-        raise ApiError(400, "bad_request", "the body must be JSON (Content-Type: "
-                                           "application/json)")
+        raise ApiError(400, "bad_request", "the body must be JSON (Content-Type: application/json)")
     return body
 
 
@@ -81,11 +79,17 @@ def post_answer() -> tuple[Response, int]:
     completion = None
     if recorded.completed:
         spec = definition_of(participant.experiment).spec.completion
-        completion = {"message": spec.message, "code": spec.code,
-                      "redirect_url": spec.redirect_url}
-    body = {"answer_id": recorded.answer.id, "seq": recorded.answer.presentation.seq,
-            "stored": True, "duplicate": not recorded.created, "answered": recorded.answered,
-            "total": recorded.total, "completed": recorded.completed, "completion": completion}
+        completion = {"message": spec.message, "code": spec.code, "redirect_url": spec.redirect_url}
+    body = {
+        "answer_id": recorded.answer.id,
+        "seq": recorded.answer.presentation.seq,
+        "stored": True,
+        "duplicate": not recorded.created,
+        "answered": recorded.answered,
+        "total": recorded.total,
+        "completed": recorded.completed,
+        "completion": completion,
+    }
     return jsonify(body), 201 if recorded.created else 200
 
 

@@ -3,8 +3,17 @@
 from __future__ import annotations
 
 import sqlalchemy as sa
-from flask import Response, current_app, flash, g, redirect, render_template, request, session
-from flask import url_for
+from flask import (
+    Response,
+    current_app,
+    flash,
+    g,
+    redirect,
+    render_template,
+    request,
+    session,
+    url_for,
+)
 from flask_login import current_user, login_required, login_user, logout_user
 from werkzeug.wrappers import Response as WerkzeugResponse
 
@@ -24,8 +33,9 @@ def _language() -> None:
 def login() -> str | WerkzeugResponse:
     """Show the login form; log in on a right password."""
     if request.method == "POST":
-        user = authenticate(db.session, request.form.get("username", ""),
-                            request.form.get("password", ""))
+        user = authenticate(
+            db.session, request.form.get("username", ""), request.form.get("password", "")
+        )
         if user is not None:
             session.clear()  # a fresh session at login: no fixation of a pre-login cookie
             login_user(user)
@@ -47,13 +57,25 @@ def logout() -> WerkzeugResponse:
 @login_required
 def index() -> Response | str:
     """List the signed-in experimenter's experiments with their progress."""
-    counts = dict(db.session.execute(
-        sa.select(Participant.experiment_id, sa.func.count())
-        .where(Participant.status == "completed").group_by(Participant.experiment_id)).all())
-    started = dict(db.session.execute(
-        sa.select(Participant.experiment_id, sa.func.count())
-        .where(Participant.status == "started").group_by(Participant.experiment_id)).all())
-    experiments = db.session.scalars(sa.select(Experiment).where(
-        Experiment.owner_id == current_user.id).order_by(Experiment.slug)).all()
-    return render_template("experimenter/index.html", experiments=experiments,
-                           completed=counts, started=started)
+    counts = dict(
+        db.session.execute(
+            sa.select(Participant.experiment_id, sa.func.count())
+            .where(Participant.status == "completed")
+            .group_by(Participant.experiment_id)
+        ).all()
+    )
+    started = dict(
+        db.session.execute(
+            sa.select(Participant.experiment_id, sa.func.count())
+            .where(Participant.status == "started")
+            .group_by(Participant.experiment_id)
+        ).all()
+    )
+    experiments = db.session.scalars(
+        sa.select(Experiment)
+        .where(Experiment.owner_id == current_user.id)
+        .order_by(Experiment.slug)
+    ).all()
+    return render_template(
+        "experimenter/index.html", experiments=experiments, completed=counts, started=started
+    )

@@ -19,14 +19,15 @@ def healthz() -> tuple[Response, int]:
     """Answer 200 with the database's state, or 503 when it cannot be reached."""
     try:
         db.session.execute(sa.text("SELECT 1"))
-        revision = db.session.execute(sa.text("SELECT version_num FROM alembic_version")
-                                      ).scalar()
+        revision = db.session.execute(sa.text("SELECT version_num FROM alembic_version")).scalar()
     except sa.exc.SQLAlchemyError as exc:
         db.session.rollback()
-        return jsonify(status="error", database="unreachable",
-                       message=str(exc.__class__.__name__)), 503
-    return jsonify(status="ok", database="ok", dialect=db.engine.dialect.name,
-                   schema_revision=revision), 200
+        return jsonify(
+            status="error", database="unreachable", message=str(exc.__class__.__name__)
+        ), 503
+    return jsonify(
+        status="ok", database="ok", dialect=db.engine.dialect.name, schema_revision=revision
+    ), 200
 
 
 @bp.get("/media/<name>")
@@ -39,11 +40,13 @@ def media(name: str) -> Response:
     if row is None or row.extension != match.group(2):
         abort(404)
     path: Path = MediaStore(Path(current_app.config["MEDIA_FOLDER"])).path_for(
-        row.sha256, row.extension)
+        row.sha256, row.extension
+    )
     if not path.is_file():
         abort(404)
-    response = send_file(path, mimetype=row.mime_type, conditional=True, etag=row.sha256,
-                         max_age=365 * 24 * 3600)
+    response = send_file(
+        path, mimetype=row.mime_type, conditional=True, etag=row.sha256, max_age=365 * 24 * 3600
+    )
     response.headers["Accept-Ranges"] = "bytes"
     response.cache_control.immutable = True
     return response

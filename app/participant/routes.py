@@ -3,8 +3,17 @@
 from __future__ import annotations
 
 import sqlalchemy as sa
-from flask import Response, abort, current_app, g, make_response, redirect, render_template
-from flask import request, url_for
+from flask import (
+    Response,
+    abort,
+    current_app,
+    g,
+    make_response,
+    redirect,
+    render_template,
+    request,
+    url_for,
+)
 from werkzeug.wrappers import Response as WerkzeugResponse
 
 from app.errors import ApiError
@@ -53,15 +62,22 @@ def landing(token: str) -> Response:
     if participant.status == "invited":
         page = render_template("participant/consent.html", p=participant, spec=spec)
     elif participant.status == "consented":
-        page = render_template("participant/demographics.html", p=participant, spec=spec,
-                               questions=[question_doc(q) for q in spec.demographics],
-                               values={}, problem=None)
+        page = render_template(
+            "participant/demographics.html",
+            p=participant,
+            spec=spec,
+            questions=[question_doc(q) for q in spec.demographics],
+            values={},
+            problem=None,
+        )
     elif participant.status == "started":
-        page = render_template("participant/run.html", p=participant, spec=spec,
-                               strings=catalogue(spec.language))
+        page = render_template(
+            "participant/run.html", p=participant, spec=spec, strings=catalogue(spec.language)
+        )
     else:
-        page = render_template("participant/complete.html", p=participant, spec=spec,
-                               completion=spec.completion)
+        page = render_template(
+            "participant/complete.html", p=participant, spec=spec, completion=spec.completion
+        )
     return _no_store(make_response(page))
 
 
@@ -81,16 +97,26 @@ def start(token: str) -> Response | WerkzeugResponse:
     participant = _participant(token)
     answers = {k: v for k, v in request.form.items() if k != "csrf_token"}
     try:
-        svc.start(db.session, participant, answers, user_agent=request.user_agent.string,
-                  recent_minutes=current_app.config["ASSIGNMENT_RECENT_MINUTES"])
+        svc.start(
+            db.session,
+            participant,
+            answers,
+            user_agent=request.user_agent.string,
+            recent_minutes=current_app.config["ASSIGNMENT_RECENT_MINUTES"],
+        )
     except ApiError as exc:
         if exc.code != "invalid_demographics":
             raise
         db.session.rollback()
         spec = definition_of(participant.experiment).spec
-        page = render_template("participant/demographics.html", p=participant, spec=spec,
-                               questions=[question_doc(q) for q in spec.demographics],
-                               values=answers, problem=exc.message)
+        page = render_template(
+            "participant/demographics.html",
+            p=participant,
+            spec=spec,
+            questions=[question_doc(q) for q in spec.demographics],
+            values=answers,
+            problem=exc.message,
+        )
         return _no_store(make_response(page, 422))
     return redirect(url_for("participant.landing", token=token), code=303)
 
@@ -109,14 +135,28 @@ def join(token: str) -> WerkzeugResponse:
     external = next((request.args[p] for p in EXTERNAL_ID_PARAMS if request.args.get(p)), None)
     cookie = f"avlab_join_{link.id}"
     try:
-        participant = svc.join(db.session, link, external_id=(external or "")[:128] or None,
-                               known_token=request.cookies.get(cookie))
+        participant = svc.join(
+            db.session,
+            link,
+            external_id=(external or "")[:128] or None,
+            known_token=request.cookies.get(cookie),
+        )
     except ApiError as exc:
         key = {"study_full": "error.full", "study_closed": "error.closed"}.get(exc.code)
-        return make_response(render_template("error.html", status=exc.status, code=exc.code,
-                                             message=exc.message, key=key), exc.status)
+        return make_response(
+            render_template(
+                "error.html", status=exc.status, code=exc.code, message=exc.message, key=key
+            ),
+            exc.status,
+        )
     response = redirect(url_for("participant.landing", token=participant.token), code=303)
-    response.set_cookie(cookie, participant.token, max_age=90 * 24 * 3600, httponly=True,
-                        samesite="Lax", secure=current_app.config["SESSION_COOKIE_SECURE"],
-                        path="/join/")
+    response.set_cookie(
+        cookie,
+        participant.token,
+        max_age=90 * 24 * 3600,
+        httponly=True,
+        samesite="Lax",
+        secure=current_app.config["SESSION_COOKIE_SECURE"],
+        path="/join/",
+    )
     return response

@@ -19,8 +19,15 @@ from app.services.definitions import definition_of
 
 KEY_PATTERN = re.compile(r"^[A-Za-z0-9_-]{8,64}$")
 MAX_RT_MS = 24 * 3600 * 1000
-EVENT_KINDS = ("media_error", "media_retry", "autoplay_blocked", "visibility", "offline",
-               "online", "resumed")
+EVENT_KINDS = (
+    "media_error",
+    "media_retry",
+    "autoplay_blocked",
+    "visibility",
+    "offline",
+    "online",
+    "resumed",
+)
 
 
 @dataclass(frozen=True)
@@ -46,8 +53,15 @@ def _parse_time(value: Any, field: str) -> datetime | None:
     return parsed if parsed.tzinfo else parsed.replace(tzinfo=UTC)
 
 
-def _number(payload: dict[str, Any], field: str, *, low: float, high: float,
-            integer: bool = False, default: Any = None) -> Any:
+def _number(
+    payload: dict[str, Any],
+    field: str,
+    *,
+    low: float,
+    high: float,
+    integer: bool = False,
+    default: Any = None,
+) -> Any:
     value = payload.get(field, default)
     if value is None:
         return None
@@ -70,9 +84,11 @@ def _flag(payload: dict[str, Any], field: str) -> bool | None:
 def first_unanswered(session: Session, participant: Participant) -> Presentation | None:
     """Return the participant's first presentation without an answer, or None when done."""
     return session.scalar(
-        sa.select(Presentation).outerjoin(Answer)
+        sa.select(Presentation)
+        .outerjoin(Answer)
         .where(Presentation.participant_id == participant.id, Answer.id.is_(None))
-        .order_by(Presentation.seq).limit(1)
+        .order_by(Presentation.seq)
+        .limit(1)
     )
 
 
@@ -87,27 +103,32 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
         raise ApiError(400, "bad_request", "the body must be a JSON object")
     key = payload.get("idempotency_key")
     if not isinstance(key, str) or not KEY_PATTERN.match(key):
-        raise ApiError(422, "invalid_answer",
-                       "idempotency_key must be 8 to 64 letters, digits, '-' or '_'")
+        raise ApiError(
+            422, "invalid_answer", "idempotency_key must be 8 to 64 letters, digits, '-' or '_'"
+        )
     existing = _answer_by_key(session, key)
     if existing is not None:
         return _replay(session, participant, existing)
     if participant.status == "completed":
-        raise ApiError(409, "session_completed", "This session is complete; nothing more can "
-                                                 "be answered.")
+        raise ApiError(
+            409, "session_completed", "This session is complete; nothing more can be answered."
+        )
     if participant.status != "started":
         raise ApiError(409, "not_started", "The session has not started yet.")
     seq = _number(payload, "seq", low=0, high=10**6, integer=True)
     if seq is None:
-        raise ApiError(422, "invalid_answer", "seq (the trial's number in the session) is "
-                                              "required")
-    presentation = session.scalar(sa.select(Presentation).where(
-        Presentation.participant_id == participant.id, Presentation.seq == seq))
+        raise ApiError(422, "invalid_answer", "seq (the trial's number in the session) is required")
+    presentation = session.scalar(
+        sa.select(Presentation).where(
+            Presentation.participant_id == participant.id, Presentation.seq == seq
+        )
+    )
     if presentation is None:
         raise ApiError(404, "no_such_trial", f"this session has no trial number {seq}")
     if presentation.answer is not None:
-        raise ApiError(409, "already_answered",
-                       f"trial number {seq} already has an answer (from another tab?)")
+        raise ApiError(
+            409, "already_answered", f"trial number {seq} already has an answer (from another tab?)"
+        )
     nxt = first_unanswered(session, participant)
     if nxt is not None and nxt.seq != seq:
         raise ApiError(409, "out_of_order", f"trial number {nxt.seq} must be answered first")
@@ -121,8 +142,9 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
         raced = _answer_by_key(session, key)
         if raced is not None:
             return _replay(session, participant, raced)
-        raise ApiError(409, "already_answered",
-                       f"trial number {seq} already has an answer (from another tab?)") from None
+        raise ApiError(
+            409, "already_answered", f"trial number {seq} already has an answer (from another tab?)"
+        ) from None
     answered, total = _counts(session, participant)
     completed = answered >= total
     if completed:
@@ -150,8 +172,9 @@ def _counts(session: Session, participant: Participant) -> tuple[int, int]:
     return progress(session, participant)
 
 
-def _build_answer(participant: Participant, presentation: Presentation, payload: dict[str, Any],
-                  key: str) -> Answer:
+def _build_answer(
+    participant: Participant, presentation: Presentation, payload: dict[str, Any], key: str
+) -> Answer:
     definition = definition_of(participant.experiment)
     block = definition.block(presentation.block)
     trial = definition.trial(presentation.block, presentation.trial)
@@ -165,14 +188,16 @@ def _build_answer(participant: Participant, presentation: Presentation, payload:
     if not timed_out:
         try:
             response = kind_of(presentation.kind).normalise(
-                Context(trial=trial, block=block, first=presentation.first),
-                payload.get("response"))
+                Context(trial=trial, block=block, first=presentation.first), payload.get("response")
+            )
         except AnswerInvalid as exc:
             raise ApiError(422, "invalid_answer", str(exc)) from None
     max_replays = 10**6 if rules is None else rules.replays
     playback = payload.get("playback") or {}
     if not isinstance(playback, dict):
         raise ApiError(422, "invalid_answer", "playback must be an object")
+    if not kind_of(presentation.kind).plays_media:
+        playback = {}
     received = utcnow()
     offset = _clock_offset(payload, received)
     answered_at = _parse_time(payload.get("answered_at"), "answered_at")

@@ -54,8 +54,9 @@ def import_experiment(
         _check_reimport(session, existing, owner)
     with tempfile.TemporaryDirectory(prefix="avlab-import-") as tmp:
         stored = _store_clips(definition, definition_path.parent, store, Path(tmp))
-    media_rows = {sf.sha256: _media_row(session, sf) for files in stored.values()
-                  for sf in files.values()}
+    media_rows = {
+        sf.sha256: _media_row(session, sf) for files in stored.values() for sf in files.values()
+    }
     experiment = existing or Experiment(slug=definition.slug, owner=owner)
     experiment.title = definition.spec.title
     experiment.language = definition.spec.language
@@ -67,13 +68,16 @@ def import_experiment(
     session.flush()  # the old clip rows go before the new ones take their unique keys
     for clip_id, files in stored.items():
         clip = definition.clips[clip_id]
-        experiment.clips.append(ClipRecord(
-            clip_id=clip_id,
-            clip_type="head" if clip.clip_type == "head" else
-            ("audio" if clip.clip_type == "audio" else "video"),
-            media=media_rows[files["play"].sha256],
-            track=media_rows[files["track"].sha256] if "track" in files else None,
-        ))
+        experiment.clips.append(
+            ClipRecord(
+                clip_id=clip_id,
+                clip_type="head"
+                if clip.clip_type == "head"
+                else ("audio" if clip.clip_type == "audio" else "video"),
+                media=media_rows[files["play"].sha256],
+                track=media_rows[files["track"].sha256] if "track" in files else None,
+            )
+        )
     session.commit()
     return ImportResult(experiment, existing is None, len(stored), len(media_rows))
 
@@ -82,9 +86,9 @@ def _check_reimport(session: Session, experiment: Experiment, owner: User) -> No
     if experiment.owner_id != owner.id:
         raise ImportRefused(f"experiment {experiment.slug!r} belongs to another experimenter")
     started = session.scalar(
-        sa.select(sa.func.count()).select_from(Participant).where(
-            Participant.experiment_id == experiment.id, Participant.status != "invited"
-        )
+        sa.select(sa.func.count())
+        .select_from(Participant)
+        .where(Participant.experiment_id == experiment.id, Participant.status != "invited")
     )
     if started:
         raise ImportRefused(
@@ -101,8 +105,9 @@ def _used_clips(definition: Definition) -> list[str]:
     return used
 
 
-def _store_clips(definition: Definition, base: Path, store: MediaStore, tmp: Path
-                 ) -> dict[str, dict[str, StoredFile]]:
+def _store_clips(
+    definition: Definition, base: Path, store: MediaStore, tmp: Path
+) -> dict[str, dict[str, StoredFile]]:
     """Check every used clip's files and put them in the store; collect all problems first."""
     issues: list[Issue] = []
     checked: dict[str, dict[str, Path]] = {}
@@ -123,8 +128,10 @@ def _store_clips(definition: Definition, base: Path, store: MediaStore, tmp: Pat
             if clip.clip_type == "muxed":
                 stored[clip_id] = {"play": store.put(mux(paths["video"], paths["audio"], tmp))}
             elif clip.clip_type == "head":
-                stored[clip_id] = {"play": store.put(paths["audio"]),
-                                   "track": store.put(paths["track"])}
+                stored[clip_id] = {
+                    "play": store.put(paths["audio"]),
+                    "track": store.put(paths["track"]),
+                }
             else:
                 stored[clip_id] = {"play": store.put(paths[clip.clip_type])}
         except MediaError as exc:
@@ -149,8 +156,9 @@ def _check_types(clip: Clip, files: dict[str, StoredFile], issues: list[Issue]) 
     play = files["play"].mime_type
     wanted = "audio/" if clip.clip_type in ("audio", "head") else "video/"
     if not play.startswith(wanted):
-        issues.append(Issue(f"media.{clip.id}", None,
-                            f"expected {wanted.rstrip('/')} but the file is {play}"))
+        issues.append(
+            Issue(f"media.{clip.id}", None, f"expected {wanted.rstrip('/')} but the file is {play}")
+        )
     if "track" in files and files["track"].mime_type != "application/json":
         issues.append(Issue(f"media.{clip.id}.track", None, "not an avlab-fap-track JSON"))
 
@@ -158,7 +166,12 @@ def _check_types(clip: Clip, files: dict[str, StoredFile], issues: list[Issue]) 
 def _media_row(session: Session, sf: StoredFile) -> MediaFile:
     row = session.scalar(sa.select(MediaFile).where(MediaFile.sha256 == sf.sha256))
     if row is None:
-        row = MediaFile(sha256=sf.sha256, extension=sf.extension, mime_type=sf.mime_type,
-                        size=sf.size, duration_s=sf.duration_s)
+        row = MediaFile(
+            sha256=sf.sha256,
+            extension=sf.extension,
+            mime_type=sf.mime_type,
+            size=sf.size,
+            duration_s=sf.duration_s,
+        )
         session.add(row)
     return row

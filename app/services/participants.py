@@ -39,8 +39,11 @@ def _retry_on_conflict(session: Session, attempt: Callable[[], T], tries: int = 
 
 
 def _next_public_number(session: Session, experiment: Experiment) -> int:
-    count = session.scalar(sa.select(sa.func.count()).select_from(Participant)
-                           .where(Participant.experiment_id == experiment.id))
+    count = session.scalar(
+        sa.select(sa.func.count())
+        .select_from(Participant)
+        .where(Participant.experiment_id == experiment.id)
+    )
     return int(count or 0) + 1
 
 
@@ -51,8 +54,10 @@ def create_participants(session: Session, experiment: Experiment, n: int) -> lis
 
     def attempt() -> list[Participant]:
         first = _next_public_number(session, experiment)
-        made = [Participant(experiment=experiment, token=new_token(), public_id=f"P{first + i:04d}")
-                for i in range(n)]
+        made = [
+            Participant(experiment=experiment, token=new_token(), public_id=f"P{first + i:04d}")
+            for i in range(n)
+        ]
         session.add_all(made)
         session.commit()
         return made
@@ -60,8 +65,9 @@ def create_participants(session: Session, experiment: Experiment, n: int) -> lis
     return _retry_on_conflict(session, attempt)
 
 
-def create_recruitment_link(session: Session, experiment: Experiment, quota: int | None = None
-                            ) -> RecruitmentLink:
+def create_recruitment_link(
+    session: Session, experiment: Experiment, quota: int | None = None
+) -> RecruitmentLink:
     """Create an open link that mints one participant per visitor, up to ``quota``."""
     if quota is not None and quota < 1:
         raise ValueError("a quota must be at least 1")
@@ -71,8 +77,13 @@ def create_recruitment_link(session: Session, experiment: Experiment, quota: int
     return link
 
 
-def join(session: Session, link: RecruitmentLink, *, external_id: str | None = None,
-         known_token: str | None = None) -> Participant:
+def join(
+    session: Session,
+    link: RecruitmentLink,
+    *,
+    external_id: str | None = None,
+    known_token: str | None = None,
+) -> Participant:
     """Return the participant for a visitor of an open link, minting one if needed.
 
     A browser that already joined (``known_token`` from its cookie) or a recruiting-service id
@@ -81,29 +92,40 @@ def join(session: Session, link: RecruitmentLink, *, external_id: str | None = N
     experiment = session.get(Experiment, link.experiment_id)
     assert experiment is not None
     if known_token:
-        known = session.scalar(sa.select(Participant).where(
-            Participant.token == known_token, Participant.recruitment_link_id == link.id))
+        known = session.scalar(
+            sa.select(Participant).where(
+                Participant.token == known_token, Participant.recruitment_link_id == link.id
+            )
+        )
         if known is not None:
             return known
     if external_id:
-        seen = session.scalar(sa.select(Participant).where(
-            Participant.experiment_id == experiment.id, Participant.external_id == external_id))
+        seen = session.scalar(
+            sa.select(Participant).where(
+                Participant.experiment_id == experiment.id, Participant.external_id == external_id
+            )
+        )
         if seen is not None:
             return seen
     if not experiment.is_open:
         raise ApiError(410, "study_closed", "This study is closed.")
     quota = link.quota if link.quota is not None else definition_of(experiment).spec.quota
     if quota is not None:
-        minted = session.scalar(sa.select(sa.func.count()).select_from(Participant)
-                                .where(Participant.recruitment_link_id == link.id))
+        minted = session.scalar(
+            sa.select(sa.func.count())
+            .select_from(Participant)
+            .where(Participant.recruitment_link_id == link.id)
+        )
         if (minted or 0) >= quota:
             raise ApiError(410, "study_full", "This study has all the participants it needs.")
 
     def attempt() -> Participant:
         participant = Participant(
-            experiment=experiment, token=new_token(),
+            experiment=experiment,
+            token=new_token(),
             public_id=f"P{_next_public_number(session, experiment):04d}",
-            recruitment_link_id=link.id, external_id=external_id,
+            recruitment_link_id=link.id,
+            external_id=external_id,
         )
         session.add(participant)
         session.commit()
@@ -146,8 +168,14 @@ def check_demographics(participant: Participant, answers: Mapping[str, Any]) -> 
     return clean
 
 
-def start(session: Session, participant: Participant, demographics: Mapping[str, Any], *,
-          user_agent: str | None = None, recent_minutes: int = 60) -> Participant:
+def start(
+    session: Session,
+    participant: Participant,
+    demographics: Mapping[str, Any],
+    *,
+    user_agent: str | None = None,
+    recent_minutes: int = 60,
+) -> Participant:
     """Store the demographics, assign a list, draw the order and store it: the session starts.
 
     Starting twice (a second tab, a double click) returns the session already started.
@@ -166,11 +194,15 @@ def start(session: Session, participant: Participant, demographics: Mapping[str,
         assert current is not None
         if current.status in ("started", "completed"):
             return current
-        index = session.scalar(sa.select(sa.func.coalesce(sa.func.max(
-            Participant.participant_index), -1)).where(
-            Participant.experiment_id == experiment.id)) + 1
-        list_id = choose_list(definition.list_ids(), list_load(session, experiment,
-                                                                recent_minutes))
+        index = (
+            session.scalar(
+                sa.select(sa.func.coalesce(sa.func.max(Participant.participant_index), -1)).where(
+                    Participant.experiment_id == experiment.id
+                )
+            )
+            + 1
+        )
+        list_id = choose_list(definition.list_ids(), list_load(session, experiment, recent_minutes))
         seed = new_seed()
         plan = build_plan(definition, seed=seed, participant_index=index, list_id=list_id)
         now = utcnow()
@@ -186,10 +218,16 @@ def start(session: Session, participant: Participant, demographics: Mapping[str,
         current.last_seen_at = now
         kinds = {b.id: b.kind for b in definition.spec.blocks}
         session.add_all(
-            Presentation(participant=current, seq=seq, block=item.block, trial=item.trial,
-                         kind="question" if kinds[item.block] == "questionnaire"
-                         else kinds[item.block],
-                         position=item.position, practice=item.practice, first=item.first)
+            Presentation(
+                participant=current,
+                seq=seq,
+                block=item.block,
+                trial=item.trial,
+                kind="question" if kinds[item.block] == "questionnaire" else kinds[item.block],
+                position=item.position,
+                practice=item.practice,
+                first=item.first,
+            )
             for seq, item in enumerate(plan.items)
         )
         session.commit()
@@ -202,21 +240,37 @@ def list_load(session: Session, experiment: Experiment, recent_minutes: int) -> 
     """Count, per list, the completed sessions plus those started in the last minutes."""
     since = utcnow() - timedelta(minutes=recent_minutes)
     rows = session.execute(
-        sa.select(Participant.list_id, sa.func.count()).where(
+        sa.select(Participant.list_id, sa.func.count())
+        .where(
             Participant.experiment_id == experiment.id,
             Participant.list_id.is_not(None),
-            sa.or_(Participant.status == "completed",
-                   sa.and_(Participant.status == "started", Participant.started_at >= since)),
-        ).group_by(Participant.list_id)
+            sa.or_(
+                Participant.status == "completed",
+                sa.and_(Participant.status == "started", Participant.started_at >= since),
+            ),
+        )
+        .group_by(Participant.list_id)
     ).all()
     return {list_id: count for list_id, count in rows}
 
 
 def progress(session: Session, participant: Participant) -> tuple[int, int]:
     """Return (answered, total) over the participant's stored plan."""
-    total = session.scalar(sa.select(sa.func.count()).select_from(Presentation)
-                           .where(Presentation.participant_id == participant.id)) or 0
-    answered = session.scalar(
-        sa.select(sa.func.count()).select_from(Answer).join(Presentation)
-        .where(Presentation.participant_id == participant.id)) or 0
+    total = (
+        session.scalar(
+            sa.select(sa.func.count())
+            .select_from(Presentation)
+            .where(Presentation.participant_id == participant.id)
+        )
+        or 0
+    )
+    answered = (
+        session.scalar(
+            sa.select(sa.func.count())
+            .select_from(Answer)
+            .join(Presentation)
+            .where(Presentation.participant_id == participant.id)
+        )
+        or 0
+    )
     return int(answered), int(total)

@@ -16,11 +16,17 @@ from typing import Any
 import pytest
 from playwright.sync_api import Browser, Page, sync_playwright
 
-from conftest import ROOT, database_url_for
+from tests.conftest import ROOT, database_url_for
 
 CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
 ARTIFACTS = ROOT / "test-artifacts"
 
 
@@ -55,14 +61,20 @@ class LiveServer:
         """Return an app object on the server's database (for checks from the test)."""
         from app import create_app
 
-        return create_app({"TESTING": True, "SECRET_KEY": "e2e",
-                           "SQLALCHEMY_DATABASE_URI": self.database_url,
-                           "MEDIA_FOLDER": str(self.media_folder)})
+        return create_app(
+            {
+                "TESTING": True,
+                "SECRET_KEY": "e2e",
+                "SQLALCHEMY_DATABASE_URI": self.database_url,
+                "MEDIA_FOLDER": str(self.media_folder),
+            }
+        )
 
 
 @pytest.fixture
-def live_server(database_template: dict[str, Any], tmp_path: Path, tutor_dir: Path
-                ) -> Iterator[LiveServer]:
+def live_server(
+    database_template: dict[str, Any], tmp_path: Path, tutor_dir: Path
+) -> Iterator[LiveServer]:
     """Import the tutor study with 3 participants, then serve it with waitress."""
     from app.extensions import db
     from app.media import MediaStore
@@ -77,17 +89,27 @@ def live_server(database_template: dict[str, Any], tmp_path: Path, tutor_dir: Pa
     app = server.app()
     with app.app_context():
         owner = create_user(db.session, "e2e", "e2e-password")
-        experiment = import_experiment(db.session, tutor_dir / "experiment.yaml", owner=owner,
-                                       store=MediaStore(media)).experiment
+        experiment = import_experiment(
+            db.session, tutor_dir / "experiment.yaml", owner=owner, store=MediaStore(media)
+        ).experiment
         server.tokens = [p.token for p in create_participants(db.session, experiment, 3)]
         db.session.remove()
         db.engine.dispose()
     port = free_port()
-    env = {**os.environ, "AVLAB_INSTANCE_PATH": str(instance), "DATABASE_URL": database_url,
-           "SECRET_KEY": "e2e-secret"}
+    env = {
+        **os.environ,
+        "AVLAB_INSTANCE_PATH": str(instance),
+        "DATABASE_URL": database_url,
+        "SECRET_KEY": "e2e-secret",
+    }
     log = open(tmp_path / "server.log", "w")
-    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--host", "127.0.0.1",
-                             "--port", str(port)], env=env, stdout=log, stderr=log, cwd=ROOT)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app", "serve", "--host", "127.0.0.1", "--port", str(port)],
+        env=env,
+        stdout=log,
+        stderr=log,
+        cwd=ROOT,
+    )
     server.url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 30
     while True:
@@ -98,8 +120,9 @@ def live_server(database_template: dict[str, Any], tmp_path: Path, tutor_dir: Pa
         except OSError:
             if proc.poll() is not None or time.monotonic() > deadline:
                 log.close()
-                raise RuntimeError("avlab serve did not start:\n"
-                                   + (tmp_path / "server.log").read_text()) from None
+                raise RuntimeError(
+                    "avlab serve did not start:\n" + (tmp_path / "server.log").read_text()
+                ) from None
             time.sleep(0.2)
     yield server
     proc.terminate()

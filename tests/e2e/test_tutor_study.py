@@ -15,7 +15,7 @@ import pytest
 import sqlalchemy as sa
 from playwright.sync_api import Page
 
-from e2e.conftest import LiveServer, screenshot
+from tests.e2e.conftest import LiveServer, screenshot
 
 pytestmark = pytest.mark.e2e
 
@@ -81,13 +81,16 @@ def phase(page: Page) -> str:
 def wait_phase_change(page: Page, old_phase: str, old_seq: str) -> None:
     page.wait_for_function(
         "([p, s]) => document.body.dataset.phase !== p || document.body.dataset.seq !== s",
-        arg=[old_phase, old_seq])
+        arg=[old_phase, old_seq],
+    )
 
 
 def step(page: Page, *, keyboard: bool, shots: set[str]) -> str:
     """Do whatever the page asks next (begin a block, answer a trial); return the phase."""
-    page.wait_for_function("['intro', 'trial', 'questions', 'complete', 'finishing']"
-                           ".includes(document.body.dataset.phase)")
+    page.wait_for_function(
+        "['intro', 'trial', 'questions', 'complete', 'finishing']"
+        ".includes(document.body.dataset.phase)"
+    )
     current = phase(page)
     seq = page.get_attribute("body", "data-seq") or ""
     if current == "intro":
@@ -186,8 +189,9 @@ def check_participant_rows(rows: list[dict[str, str]], participant: str) -> None
         assert r["first"] in (f"{r['pair']}_bimodal", f"{r['pair']}_unimodal")
 
 
-def test_click_through_with_reload_and_network_drop(live_server: LiveServer, page: Page,
-                                                    tmp_path: Path):
+def test_click_through_with_reload_and_network_drop(
+    live_server: LiveServer, page: Page, tmp_path: Path
+):
     url = f"{live_server.url}/p/{live_server.tokens[0]}"
     shots: set[str] = set()
     consent_and_demographics(page, url, keyboard=False, shots=True)
@@ -214,8 +218,9 @@ def test_click_through_with_reload_and_network_drop(live_server: LiveServer, pag
     screenshot(page, "07-offline")
     assert stored_answers(live_server) == 11
     page.context.set_offline(False)
-    page.wait_for_function("document.getElementById('save-status').dataset.pending === '0'",
-                           timeout=30_000)
+    page.wait_for_function(
+        "document.getElementById('save-status').dataset.pending === '0'", timeout=30_000
+    )
     assert stored_answers(live_server) == 14
 
     run_to_end(page, keyboard=False, shots=shots)
@@ -245,8 +250,9 @@ def test_keyboard_only(live_server: LiveServer, page: Page, tmp_path: Path):
     mine = [r for r in rows if r["participant"] == "P0002"]
     assert [r["response"] for r in mine if r["trial"] == "would_use"] == ["yes"]
     # Key n chose the n-th button: the responses follow the keys pressed.
-    ident = sorted((r for r in mine if r["block"] == "identification"),
-                   key=lambda r: int(r["position"]))
+    ident = sorted(
+        (r for r in mine if r["block"] == "identification"), key=lambda r: int(r["position"])
+    )
     labels = ["angry", "neutral", "happy", "sad"]
     assert {r["response"] for r in ident} <= set(labels)
     assert len({r["response"] for r in ident}) == 4

@@ -75,9 +75,12 @@ def test_pairwise_answer_is_resolved_to_the_stimulus(tutor, participants):
     token = participants.started(tutor)
     doc = participants.session(token)
     participants.complete(token, choose=lambda d, i: "B" if i["kind"] == "pairwise" else None)
-    rows = db.session.execute(sa.text(
-        "SELECT p.trial, p.first, a.response FROM answer a JOIN presentation p "
-        "ON p.id = a.presentation_id WHERE p.kind = 'pairwise'")).all()
+    rows = db.session.execute(
+        sa.text(
+            "SELECT p.trial, p.first, a.response FROM answer a JOIN presentation p "
+            "ON p.id = a.presentation_id WHERE p.kind = 'pairwise'"
+        )
+    ).all()
     assert len(rows) == 3
     for trial, first, response in rows:
         assert response != first and response.startswith(trial + "_")
@@ -100,17 +103,24 @@ def test_unknown_token_and_missing_header(client, tutor):
 
 def test_cross_site_post_is_refused(tutor, participants):
     token = participants.started(tutor)
-    reply = participants.client.post("/api/answers", json={"seq": 0},
-                                     headers={"X-Avlab-Token": token,
-                                              "Origin": "https://evil.example"})
+    reply = participants.client.post(
+        "/api/answers",
+        json={"seq": 0},
+        headers={"X-Avlab-Token": token, "Origin": "https://evil.example"},
+    )
     assert reply.status_code == 403 and reply.get_json()["error"] == "bad_origin"
 
 
 def test_browser_clock_is_corrected_by_send_time(tutor, participants):
     token = participants.started(tutor)
     # The browser's clock is one hour behind: its timestamps are shifted onto the server's.
-    reply = participants.answer(token, 0, "angry", answered_at="2026-01-01T09:00:00.000Z",
-                                sent_at="2026-01-01T09:00:01.000Z")
+    reply = participants.answer(
+        token,
+        0,
+        "angry",
+        answered_at="2026-01-01T09:00:00.000Z",
+        sent_at="2026-01-01T09:00:01.000Z",
+    )
     assert reply.status_code == 201
     answer = db.session.scalars(sa.select(Answer)).one()
     lag = (answer.received_at - answer.answered_at).total_seconds()
