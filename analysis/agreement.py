@@ -93,7 +93,9 @@ def fleiss_table(
             stop = min(n_bootstrap, start + 1000)
             idx = rng.integers(0, len(item_ids), size=(stop - start, len(item_ids)))
             boot[start:stop] = _kappas(table[idx])
-        low, high = np.nanpercentile(boot, [2.5, 97.5]) if n_bootstrap else (np.nan, np.nan)
+        finite = boot[np.isfinite(boot)]
+        # One rater per item (a single participant) leaves kappa undefined: no interval.
+        low, high = np.percentile(finite, [2.5, 97.5]) if len(finite) > 1 else (np.nan, np.nan)
         rows.append(
             {
                 "subset": name,

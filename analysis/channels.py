@@ -347,9 +347,25 @@ def following_gee(
             data[col] = data[col].cat.remove_unused_categories()
         elif col in data:
             data[col] = data[col].astype(str)
-    result, note = _fit_gee(
-        "follow_visual ~ " + " + ".join(terms), data, "cluster", sm.families.Binomial()
-    )
+    columns = ["term", "estimate", "se", "z", "p", "odds_ratio", "note"]
+    if data["cluster"].nunique() < 2:
+        return pd.DataFrame(
+            [
+                dict.fromkeys(columns[:-1], np.nan)
+                | {"term": "not fitted", "note": "GEE needs at least two participants"}
+            ]
+        )
+    try:
+        result, note = _fit_gee(
+            "follow_visual ~ " + " + ".join(terms), data, "cluster", sm.families.Binomial()
+        )
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        return pd.DataFrame(
+            [
+                dict.fromkeys(columns[:-1], np.nan)
+                | {"term": "not fitted", "note": f"GEE failed: {exc}"}
+            ]
+        )
     out = pd.DataFrame(
         {
             "term": result.params.index,

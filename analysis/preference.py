@@ -10,7 +10,7 @@ import pandas as pd
 import statsmodels.api as sm
 from scipy import stats
 from statsmodels.stats.descriptivestats import sign_test
-from statsmodels.tools.sm_exceptions import PerfectSeparationWarning
+from statsmodels.tools.sm_exceptions import PerfectSeparationWarning, SingularMatrixWarning
 
 from analysis.errors import AnalysisInputError
 from analysis.multiple import adjust_p
@@ -186,15 +186,28 @@ def order_model(
     y = (df[condition] == target).astype(float).to_numpy()
     chose_first = (df[chosen].astype(str) == df[first].astype(str)).to_numpy()
     target_first = np.where(chose_first, y == 1, y == 0)
+    terms = [f"b0: {target} (order-balanced)", "b1: shown first"]
+    if len(np.unique(target_first)) < 2 or len(np.unique(y)) < 2:
+        return pd.DataFrame(
+            {
+                "term": terms,
+                "estimate": np.nan,
+                "se": np.nan,
+                "z": np.nan,
+                "p": np.nan,
+                "note": "not fitted: order or choice did not vary",
+            }
+        )
     x = sm.add_constant(np.where(target_first, 0.5, -0.5), has_constant="add")
     with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", PerfectSeparationWarning)
-        warnings.simplefilter("always", RuntimeWarning)
+        # Separation is expected with few listeners; it is reported in the note column.
+        for category in (PerfectSeparationWarning, SingularMatrixWarning, RuntimeWarning):
+            warnings.simplefilter("always", category)
         result = sm.GLM(y, x, family=sm.families.Binomial()).fit()
     note = "; ".join(sorted({str(w.message).splitlines()[0] for w in caught}))
     return pd.DataFrame(
         {
-            "term": [f"b0: {target} (order-balanced)", "b1: shown first"],
+            "term": terms,
             "estimate": result.params,
             "se": result.bse,
             "z": result.tvalues,

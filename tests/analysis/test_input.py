@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
 import pandas as pd
 import pytest
 
+from analysis.definition import load_definition
 from analysis.errors import AnalysisInputError
 from analysis.exclusions import apply_exclusions
 from analysis.io import read_export
 from analysis.report import analyze_export
 from analysis.roles import Roles, resolve_roles
+from analysis.synthetic import simulate_study
+
+EXPORT = Path(__file__).resolve().parents[1] / "data" / "export_tutor"
 
 
 def test_read_export_types_columns(tutor_study):
@@ -184,3 +191,31 @@ def test_exclusions_without_playback_columns_say_so(tutor_study):
     assert len(kept) == len(answers)
     assert (summary["excluded"] == 0).all()
     assert summary["note"].str.contains("nothing was excluded").all()
+
+
+@pytest.mark.parametrize("people", [["p01"], ["p01", "p02"]])
+def test_tiny_study_is_analysed_without_warnings(raw_answers, make_export, tmp_path, people):
+    participants = pd.read_csv(
+        make_export(name="full") / "participants.csv", dtype=str, keep_default_na=False
+    )
+    export = make_export(
+        raw_answers.loc[raw_answers["participant"].isin(people)],
+        participants=participants.loc[participants["participant"].isin(people)],
+    )
+    analyze_export(export, tmp_path / "out", n_permutations=49, n_bootstrap=49, figures=False)
+    following = pd.read_csv(tmp_path / "out" / "tables" / "incongruent_following.csv")
+    assert (following.loc[following["row"] == "pair", "participants"] == len(people)).all()
+    fleiss = pd.read_csv(tmp_path / "out" / "tables" / "fleiss_kappa.csv")
+    assert fleiss["ci_low"].isna().all() == (len(people) == 1)
+
+
+def test_randomly_thinned_simulated_study_is_analysed(tmp_path, make_export):
+    rng = np.random.default_rng(17)
+    definition = load_definition(EXPORT / "experiment.yaml")
+    answers, participants = simulate_study(definition, n_participants=12, rng=rng)
+    thinned = answers.loc[rng.random(len(answers)) > 0.3]
+    participants["status"] = "started"
+    export = make_export(thinned, participants=participants)
+    analyze_export(export, tmp_path / "out", n_permutations=49, n_bootstrap=49, figures=False)
+    cm = pd.read_csv(tmp_path / "out" / "tables" / "confusion.csv")
+    assert cm["count"].sum() == (thinned["kind"] == "forced_choice").sum()
