@@ -75,7 +75,7 @@ def fleiss_table(
     Returns
     -------
     DataFrame
-        Columns ``items, subset, ratings, kappa, ci_low, ci_high`` (95 % percentile).
+        Columns ``subset, items, ratings, kappa, kappa_low, kappa_high`` (95 % percentile).
     """
     rows = []
     for name, mask in subsets.items():
@@ -102,8 +102,10 @@ def fleiss_table(
                 "items": len(item_ids),
                 "ratings": int(table.sum()),
                 "kappa": kappa,
-                "ci_low": low,
-                "ci_high": high,
+                "kappa_low": low,
+                "kappa_high": high,
             }
         )
-    return pd.DataFrame(rows, columns=["subset", "items", "ratings", "kappa", "ci_low", "ci_high"])
+    return pd.DataFrame(
+        rows, columns=["subset", "items", "ratings", "kappa", "kappa_low", "kappa_high"]
+    )

@@ -435,7 +435,9 @@ def _context_section(
         "context labels within participant x stimulus (stratified permutation of G); "
         "the pooled chi-square, G and Monte Carlo p treat answers as independent and "
         "are descriptive. Adjusted residuals beyond +/-1.96 are marked "
-        "(+/-2.87 is the Bonferroni bound over the cells).",
+        "(+/-2.87 is the Bonferroni bound over the cells). A nominal GEE of response on "
+        "context is not reported: with about ten clusters and empty response cells it does "
+        "not converge, and its Wald test is then not trustworthy.",
     )
     writer.table("context_counts", counts, "Responses per context, adjusted residuals")
     say("context bias per stimulus (exploratory)")
@@ -595,7 +597,8 @@ def _recognition_section(
         "Raw hit rate H and Wagner's (1993) unbiased hit rate Hu = hits^2 / (stimuli x "
         "uses), with its chance pc = (stimuli / N)(uses / N) per participant; Hu is "
         "tested against pc by a paired t-test on arcsine-square-root values across "
-        "participants, Holm-corrected over emotions (exact Wilcoxon p beside it). "
+        "participants, Holm-corrected over emotions (Wilcoxon signed-rank p beside it, "
+        "exact when there are no ties). "
         f"Chance for H is 1/{len(labels)}. d' one-vs-rest uses the log-linear "
         "correction.",
     )
@@ -720,7 +723,9 @@ padding:0 1em;color:#222;line-height:1.45}
 h1{font-size:1.6em}h2{margin-top:2em;border-bottom:1px solid #ccc}
 table{border-collapse:collapse;margin:.5em 0;font-size:.85em}
 caption{text-align:left;font-weight:600;padding:.3em 0}
-th,td{border-bottom:1px solid #ddd;padding:.2em .5em;text-align:left}
+th,td{border-bottom:1px solid #ddd;padding:.2em .5em;text-align:left;white-space:nowrap}
+.table{overflow-x:auto;max-width:100%}
+details{margin:.8em 0}summary{cursor:pointer;font-weight:600}
 td.num,th.num{text-align:right;font-variant-numeric:tabular-nums}
 figure{margin:1em 0}figure svg{max-width:100%;height:auto}
 figcaption,.files{font-size:.8em;color:#555}

@@ -206,7 +206,7 @@ def test_tiny_study_is_analysed_without_warnings(raw_answers, make_export, tmp_p
     following = pd.read_csv(tmp_path / "out" / "tables" / "incongruent_following.csv")
     assert (following.loc[following["row"] == "pair", "participants"] == len(people)).all()
     fleiss = pd.read_csv(tmp_path / "out" / "tables" / "fleiss_kappa.csv")
-    assert fleiss["ci_low"].isna().all() == (len(people) == 1)
+    assert fleiss["kappa_low"].isna().all() == (len(people) == 1)
 
 
 def test_randomly_thinned_simulated_study_is_analysed(tmp_path, make_export):
