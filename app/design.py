@@ -45,7 +45,7 @@ _URGENCY = 2
 # Uniform permutations tried before searching; enough when most random orders already comply.
 _REJECTION_TRIES = 32
 # Proposals of the random walk that follows the search, per trial of the block.
-_MIX_STEPS_PER_TRIAL = 20
+_MIX_STEPS_PER_TRIAL = 50
 
 
 @dataclass(frozen=True)
@@ -433,11 +433,12 @@ class _RunSearch:
 
     A node is a prefix of the sequence; its children append one type whose levels do not extend
     a run beyond its limit, tried in a random order in which each type comes first with
-    probability proportional to its remaining trials (so, unconstrained, this draws a uniform
-    permutation, and every valid sequence has a positive probability). Subtrees are cut by a
-    counting bound (``_bound_holds``) and by a memo of states proven dead. A state is the
-    remaining count per type plus, per factor, the last level and its run length: the future
-    depends on nothing else, so a dead state is dead wherever it recurs, also across restarts.
+    probability proportional to ``_weight`` (positive for every allowed type, so every valid
+    sequence can be the one found). Subtrees are cut by a counting bound (``_bound_holds``) and
+    by a memo of states proven dead. A state is the remaining count per type plus, per factor,
+    the last level and its run length: the future depends on nothing else, so a dead state is
+    dead wherever it recurs, also across restarts. The search is complete: an attempt that
+    empties its stack has proven that no sequence exists (``proven``).
     """
 
     def __init__(self, types: _Types, rng: np.random.Generator) -> None:
