@@ -218,6 +218,43 @@ def test_conflicting_factors_are_named_together():
     assert "c=5" not in str(info.value)
 
 
+def test_unbalanced_design_tight_in_three_factors_is_planned():
+    # Found by the property test: 48 trials, max_run 1 on three factors whose commonest levels
+    # are 23, 22 and 22 of 48. A search picking trials uniformly needed ~10^6 steps and gave up.
+    cells = {
+        "002": 7,
+        "020": 5,
+        "200": 3,
+        "001": 3,
+        "101": 3,
+        "122": 3,
+        "202": 2,
+        "012": 2,
+        "102": 2,
+        "121": 2,
+        "222": 2,
+        "010": 2,
+        "112": 2,
+        "221": 2,
+        "022": 2,
+        "100": 1,
+        "000": 1,
+        "220": 1,
+        "120": 1,
+        "211": 1,
+        "011": 1,
+    }
+    rows = [
+        {f"f{i}": f"l{c}" for i, c in enumerate(cell)}
+        for cell, n in cells.items()
+        for _ in range(n)
+    ]
+    max_run = {"f0": 1, "f1": 1, "f2": 1}
+    for seed in range(3):
+        ordered = order_block(make_trials(rows), np.random.default_rng(seed), max_run=max_run)
+        check_order(make_trials(rows), ordered, max_run)
+
+
 def test_fixed_order_is_kept_and_checked():
     rows = [{"a": "x"}, {"a": "x"}, {"a": "y"}, {"a": "x"}]
     trials = make_trials(rows, n_practice=1)
@@ -324,7 +361,7 @@ def test_counterbalanced_order_puts_each_item_in_each_position_equally_often(n, 
     items = [f"c{i}" for i in range(n)]
     rows = len(balanced_latin_square(n))
     orders = [counterbalanced_order(items, p) for p in range(start, start + rows)]
-    assert len(set(orders)) == rows if n > 1 else True
+    assert len(set(orders)) == (rows if n > 1 else 1)  # n = 1: two identical rows
     for position in range(n):
         assert collections.Counter(o[position] for o in orders) == {i: rows // n for i in items}
     assert counterbalanced_order(items, start) == counterbalanced_order(items, start + rows)
