@@ -3,7 +3,7 @@
 # trials, forced choice among angry, neutral, happy, sad. Test 2 (block `preference`): one pair
 # per emotion, the bimodal clip (emotion in voice and face) against the unimodal one (emotion in
 # the voice only, neutral face). Then the exit questions.
-# The media are made by `avlab demo` (placeholder clips) into media/; see examples/tutor/README.md.
+# The media are made by `avlab generate-tutor examples/tutor/media` (`avlab demo` does it).
 slug: tutor
 title: Känslor hos en talande lärare
 language: sv
@@ -45,17 +45,21 @@ factors:
 
 # The clip library: every clip a trial can play, by id. A clip is a `video` file, an `audio`
 # file, a `video` plus an `audio` file (muxed into one file at import), or a talking-head `track`
-# with its `audio`. Paths are relative to this file.
+# with its `audio`. Paths are relative to this file. `avlab generate-tutor examples/tutor/media`
+# makes all of them (eSpeak NG voices, faces from the shipped articulatory models); the learner
+# is heard, not seen, as in the paper.
 media:
-  learner_sentence: {video: media/learner_sentence.webm}
-  tutor_correction: {video: media/tutor_correction.webm}
-  learner_correct: {video: media/learner_correct.webm}
-  learner_same_mistake: {video: media/learner_same_mistake.webm}
-  learner_different_mistake: {video: media/learner_different_mistake.webm}
-  # The 48 judged reactions, one per situation x audio x visual.
+  learner_sentence: {audio: media/learner_sentence.m4a}
+  learner_correct: {audio: media/learner_correct.m4a}
+  learner_same_mistake: {audio: media/learner_same_mistake.m4a}
+  learner_different_mistake: {audio: media/learner_different_mistake.m4a}
+  tutor_correction: {track: media/tutor_correction.track.json, audio: media/tutor_correction.m4a}
+  # The 48 judged reactions, one per situation x audio x visual: the face track of the visual
+  # emotion is synthesised from the phoneme timing of that audio emotion's voice.
   tutor_{situation}_{audio}_{visual}:
     for_each: [situation, audio, visual]
-    video: media/tutor_{situation}_{audio}_{visual}.webm
+    track: media/tutor_{situation}_{audio}_{visual}.track.json
+    audio: media/tutor_{situation}_{audio}_{visual}.m4a
 
 blocks:
   - id: identification
