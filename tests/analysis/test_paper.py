@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -9,6 +12,8 @@ import pytest
 from analysis.confusion import confusion_table
 from analysis.exclusions import apply_exclusions
 from analysis.preference import preference_table
+
+HERE = Path(__file__).resolve().parent
 
 
 @pytest.fixture
@@ -74,3 +79,13 @@ def test_preference_reproduces_table2(tutor_study, table2):
         assert wide.loc[row.emotion, "bimodal"] == pytest.approx(row.bimodal_percent)
         assert wide.loc[row.emotion, "unimodal"] == pytest.approx(row.unimodal_percent)
     assert (pref["n"] == table2["n_participants"].iloc[0]).all()
+
+
+def test_committed_fixture_is_what_make_fixture_builds():
+    spec = importlib.util.spec_from_file_location("make_fixture", HERE / "make_fixture.py")
+    make_fixture = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make_fixture)
+    answers, participants = make_fixture.paper_study(np.random.default_rng(20261211))
+    committed = pd.read_csv(make_fixture.FIXTURE / "answers.csv", dtype=str, keep_default_na=False)
+    rebuilt = answers.astype(str).reset_index(drop=True)
+    pd.testing.assert_frame_equal(rebuilt, committed, check_dtype=False)
