@@ -66,25 +66,34 @@ def _migrate(url: str, instance: Path) -> None:
         db.engine.dispose()
 
 
-@pytest.fixture(scope="session", params=_backends())
-def database_template(
-    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
-) -> dict[str, Any]:
-    """A migrated database per backend: an SQLite file to copy, or the PostgreSQL schema."""
-    instance = tmp_path_factory.mktemp("template")
-    if request.param == "sqlite":
+def make_template(backend: str, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """Migrate a database of this backend once: an SQLite file to copy, or the PG schema."""
+    instance = tmp_path_factory.mktemp(f"template-{backend}")
+    if backend == "sqlite":
         path = instance / "template.sqlite3"
         _migrate(f"sqlite:///{path}", instance)
         return {"backend": "sqlite", "path": path}
-    engine = sa.create_engine(
-        os.environ["TEST_DATABASE_URL"].replace("postgresql://", "postgresql+psycopg://", 1)
-    )
+    engine = sa.create_engine(os.environ["TEST_DATABASE_URL"].replace(
+        "postgresql://", "postgresql+psycopg://", 1))
     with engine.begin() as conn:
         conn.execute(sa.text(f"DROP SCHEMA IF EXISTS {PG_SCHEMA} CASCADE"))
         conn.execute(sa.text(f"CREATE SCHEMA {PG_SCHEMA}"))
     engine.dispose()
     _migrate(_pg_url(), instance)
     return {"backend": "postgresql", "url": _pg_url()}
+
+
+@pytest.fixture(scope="session", params=_backends())
+def database_template(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+                      ) -> dict[str, Any]:
+    """A migrated database per backend (tests using it run once per backend)."""
+    return make_template(request.param, tmp_path_factory)
+
+
+@pytest.fixture(scope="session")
+def sqlite_template(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """A migrated SQLite database, for browser tests whose server side is backend-neutral."""
+    return make_template("sqlite", tmp_path_factory)
 
 
 def database_url_for(template: dict[str, Any], tmp_path: Path) -> str:

@@ -49,6 +49,7 @@ def import_experiment(
     except (OSError, UnicodeDecodeError) as exc:
         raise ImportRefused(f"{definition_path}: cannot read the definition ({exc})") from exc
     definition = load_definition(text, filename=definition_path.name)
+    check_plannable(definition)
     existing = session.scalar(sa.select(Experiment).where(Experiment.slug == definition.slug))
     if existing is not None:
         _check_reimport(session, existing, owner)
@@ -80,6 +81,20 @@ def import_experiment(
         )
     session.commit()
     return ImportResult(experiment, existing is None, len(stored), len(media_rows))
+
+
+def check_plannable(definition: Definition) -> None:
+    """Draw a plan for every list once, so impossible ordering constraints fail at import.
+
+    Without this, an infeasible ``max_run`` would first show when a participant starts.
+    """
+    from app.design import PlanError, build_plan
+
+    for list_id in definition.list_ids():
+        try:
+            build_plan(definition, seed=0, participant_index=0, list_id=list_id)
+        except PlanError as exc:
+            raise DefinitionError([Issue("blocks", None, f"list {list_id}: {exc}")]) from exc
 
 
 def _check_reimport(session: Session, experiment: Experiment, owner: User) -> None:

@@ -27,6 +27,7 @@ const tracks = new Map();
 let doc = null;
 let lastAck = null;
 let currentLog = null;
+let otherTab = false;
 
 function api(path, options = {}) {
   return fetch(`${config.api}${path}`, {
@@ -38,12 +39,14 @@ function api(path, options = {}) {
 }
 
 function setPhase(phase, seq = "") {
+  if (otherTab) return;
   document.body.dataset.phase = phase;
   document.body.dataset.seq = String(seq);
 }
 
 function mount(node) {
-  stage.replaceChildren(node);
+  // Once another tab has this session, this page shows only that message.
+  if (!otherTab) stage.replaceChildren(node);
 }
 
 function showSaveState({ pending, offline, error }) {
@@ -167,7 +170,6 @@ function stopMedia() {
 }
 
 let currentSeq = null;
-let otherTab = false;
 
 function reportEvent(kind, detail) {
   api("/events", { method: "POST", body: JSON.stringify({ kind, seq: currentSeq, detail }) })
@@ -286,8 +288,9 @@ function guardOtherTabs() {
     if (event.data === "here" && !otherTab) {
       otherTab = true;
       stopMedia();
-      setPhase("other-tab");
-      mount(h("div", { class: "intro", role: "alert", id: "other-tab" }, h("p", { text: t("other_tab") })));
+      document.body.dataset.phase = "other-tab";
+      stage.replaceChildren(h("div", { class: "intro", role: "alert", id: "other-tab" },
+        h("p", { text: t("other_tab") })));
     }
   };
   channel.postMessage("hello");

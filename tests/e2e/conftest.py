@@ -71,45 +71,33 @@ class LiveServer:
         )
 
 
-@pytest.fixture
-def live_server(
-    database_template: dict[str, Any], tmp_path: Path, tutor_dir: Path
-) -> Iterator[LiveServer]:
-    """Import the tutor study with 3 participants, then serve it with waitress."""
+def serve_study(template: dict[str, Any], tmp_path: Path, definition: Path, n: int
+                ) -> Iterator[LiveServer]:
+    """Import a study with n participants on a fresh database, serve it, stop it after."""
     from app.extensions import db
     from app.media import MediaStore
     from app.services.accounts import create_user
     from app.services.experiments import import_experiment
     from app.services.participants import create_participants
 
-    database_url = database_url_for(database_template, tmp_path)
+    database_url = database_url_for(template, tmp_path)
     instance = tmp_path / "instance"
     media = instance / "media"
     server = LiveServer("", database_url, media, [])
     app = server.app()
     with app.app_context():
         owner = create_user(db.session, "e2e", "e2e-password")
-        experiment = import_experiment(
-            db.session, tutor_dir / "experiment.yaml", owner=owner, store=MediaStore(media)
-        ).experiment
-        server.tokens = [p.token for p in create_participants(db.session, experiment, 3)]
+        experiment = import_experiment(db.session, definition, owner=owner,
+                                       store=MediaStore(media)).experiment
+        server.tokens = [p.token for p in create_participants(db.session, experiment, n)]
         db.session.remove()
         db.engine.dispose()
     port = free_port()
-    env = {
-        **os.environ,
-        "AVLAB_INSTANCE_PATH": str(instance),
-        "DATABASE_URL": database_url,
-        "SECRET_KEY": "e2e-secret",
-    }
+    env = {**os.environ, "AVLAB_INSTANCE_PATH": str(instance), "DATABASE_URL": database_url,
+           "SECRET_KEY": "e2e-secret"}
     log = open(tmp_path / "server.log", "w")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "app", "serve", "--host", "127.0.0.1", "--port", str(port)],
-        env=env,
-        stdout=log,
-        stderr=log,
-        cwd=ROOT,
-    )
+    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--host", "127.0.0.1",
+                             "--port", str(port)], env=env, stdout=log, stderr=log, cwd=ROOT)
     server.url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 30
     while True:
@@ -120,14 +108,29 @@ def live_server(
         except OSError:
             if proc.poll() is not None or time.monotonic() > deadline:
                 log.close()
-                raise RuntimeError(
-                    "avlab serve did not start:\n" + (tmp_path / "server.log").read_text()
-                ) from None
+                raise RuntimeError("avlab serve did not start:\n"
+                                   + (tmp_path / "server.log").read_text()) from None
             time.sleep(0.2)
-    yield server
-    proc.terminate()
-    proc.wait(timeout=10)
-    log.close()
+    try:
+        yield server
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        log.close()
+
+
+@pytest.fixture
+def live_server(database_template: dict[str, Any], tmp_path: Path, tutor_dir: Path
+                ) -> Iterator[LiveServer]:
+    """The tutor study with 3 participants on the current backend, served by waitress."""
+    yield from serve_study(database_template, tmp_path, tutor_dir / "experiment.yaml", 3)
+
+
+@pytest.fixture
+def sqlite_live_server(sqlite_template: dict[str, Any], tmp_path: Path, tutor_dir: Path
+                       ) -> Iterator[LiveServer]:
+    """The tutor study served on SQLite only (for browser behaviour, not the database)."""
+    yield from serve_study(sqlite_template, tmp_path, tutor_dir / "experiment.yaml", 3)
 
 
 @pytest.fixture

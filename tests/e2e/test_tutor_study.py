@@ -240,7 +240,9 @@ def test_click_through_with_reload_and_network_drop(
     assert "kan inte göras igen" in page.inner_text("main")
 
 
-def test_keyboard_only(live_server: LiveServer, page: Page, tmp_path: Path):
+def test_keyboard_only(sqlite_live_server: LiveServer, page: Page, tmp_path: Path):
+    # Input handling is the browser's business: one backend is enough for this run.
+    live_server = sqlite_live_server
     url = f"{live_server.url}/p/{live_server.tokens[1]}"
     consent_and_demographics(page, url, keyboard=True, shots=False)
     press_start(page, keyboard=True)
