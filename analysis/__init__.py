@@ -6,13 +6,14 @@ context, channels, recognition, agreement, integration, preference, survey), dra
 everything (:mod:`analysis.report`).
 """
 
-from analysis.errors import AnalysisInputError
+from analysis.errors import AnalysisInputError, InsufficientDataError
 from analysis.io import Study, read_export
 from analysis.report import analyze_export, build
 from analysis.roles import Roles, resolve_roles
 
 __all__ = [
     "AnalysisInputError",
+    "InsufficientDataError",
     "Roles",
     "Study",
     "analyze_export",

@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.coding import codes_of, count_cells
+from analysis.errors import InsufficientDataError
 
 
 def fleiss_kappa(table: np.ndarray) -> float:
@@ -76,6 +77,11 @@ def fleiss_table(
     -------
     DataFrame
         Columns ``subset, items, ratings, kappa, kappa_low, kappa_high`` (95 % percentile).
+
+    Raises
+    ------
+    InsufficientDataError
+        When no subset has a defined kappa: no trial rated twice, or a single label used.
     """
     rows = []
     for name, mask in subsets.items():
@@ -106,6 +112,17 @@ def fleiss_table(
                 "kappa_high": high,
             }
         )
-    return pd.DataFrame(
+    out = pd.DataFrame(
         rows, columns=["subset", "items", "ratings", "kappa", "kappa_low", "kappa_high"]
     )
+    if out["kappa"].isna().all():
+        per_trial = df[item].astype(str).value_counts()
+        if per_trial.empty or per_trial.max() < 2:
+            raise InsufficientDataError(
+                "no trial has been rated by two participants yet: agreement between "
+                "listeners needs at least two ratings of the same trial"
+            )
+        raise InsufficientDataError(
+            "every rating so far is the same label, so chance agreement is 1 and kappa is 0/0"
+        )
+    return out

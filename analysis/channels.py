@@ -11,7 +11,7 @@ import statsmodels.formula.api as smf
 from scipy import stats
 from statsmodels.tools.sm_exceptions import ConvergenceWarning
 
-from analysis.errors import AnalysisInputError
+from analysis.errors import InsufficientDataError
 from analysis.multiple import adjust_p
 
 EXACT_MAX_PARTICIPANTS = 16
@@ -184,7 +184,7 @@ def following_table(
         D_t_high, D_boot_low, D_boot_high, p, method, p_holm``.
     """
     if inc.empty:
-        raise AnalysisInputError("channel following: no answers to incongruent stimuli")
+        raise InsufficientDataError("channel following: no answers to incongruent stimuli")
     rows = []
     for (a, v), part in by_participant.groupby(["audio", "visual"], observed=True, sort=True):
         answers = part["n"].sum()
@@ -334,6 +334,12 @@ def following_gee(
     -------
     DataFrame
         Columns ``term, estimate, se, z, p, odds_ratio, note``.
+
+    Raises
+    ------
+    InsufficientDataError
+        With one participant, when every answer follows (or none follows) the face, or
+        when the fit fails on these answers.
     """
     names = {participant: "cluster", audio: "a", visual: "v"}
     terms = ["C(a)", "C(v)"]
@@ -347,25 +353,24 @@ def following_gee(
             data[col] = data[col].cat.remove_unused_categories()
         elif col in data:
             data[col] = data[col].astype(str)
-    columns = ["term", "estimate", "se", "z", "p", "odds_ratio", "note"]
     if data["cluster"].nunique() < 2:
-        return pd.DataFrame(
-            [
-                dict.fromkeys(columns[:-1], np.nan)
-                | {"term": "not fitted", "note": "GEE needs at least two participants"}
-            ]
+        raise InsufficientDataError(
+            "the GEE needs at least two participants (clusters); the answers so far come from one"
+        )
+    if data["follow_visual"].nunique() < 2:
+        raise InsufficientDataError(
+            "every incongruent answer so far "
+            + ("follows" if data["follow_visual"].iloc[0] else "does not follow")
+            + " the face: the logit has no finite estimate"
         )
     try:
         result, note = _fit_gee(
             "follow_visual ~ " + " + ".join(terms), data, "cluster", sm.families.Binomial()
         )
     except (np.linalg.LinAlgError, ValueError) as exc:
-        return pd.DataFrame(
-            [
-                dict.fromkeys(columns[:-1], np.nan)
-                | {"term": "not fitted", "note": f"GEE failed: {exc}"}
-            ]
-        )
+        raise InsufficientDataError(
+            f"the GEE could not be fitted to these answers ({exc})"
+        ) from exc
     out = pd.DataFrame(
         {
             "term": result.params.index,

@@ -10,7 +10,7 @@ import pandas as pd
 from scipy import stats
 
 from analysis.coding import codes_of, count_cells, levels_of
-from analysis.errors import AnalysisInputError
+from analysis.errors import AnalysisInputError, InsufficientDataError
 
 MAX_ENUMERATED_BLOCK = 5
 
@@ -129,13 +129,19 @@ def context_tests(
     -------
     DataFrame
         Columns ``test, statistic, df, p, note``.
+
+    Raises
+    ------
+    InsufficientDataError
+        When fewer than two context levels or two response labels have answers.
     """
     wide = counts.pivot(index="context", columns="response", values="count")
     table = wide.to_numpy(dtype=np.int64)
     table = table[table.sum(axis=1) > 0][:, table.sum(axis=0) > 0]
     if table.shape[0] < 2 or table.shape[1] < 2:
-        raise AnalysisInputError(
-            "context test: need at least two context levels and two responses with answers"
+        raise InsufficientDataError(
+            f"the answers so far cover {table.shape[0]} context level(s) and "
+            f"{table.shape[1]} response label(s); the test needs at least two of each"
         )
     n_total = table.sum()
     pearson = stats.chi2_contingency(table, correction=False)

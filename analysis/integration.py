@@ -19,7 +19,7 @@ import pandas as pd
 from scipy import optimize, stats
 
 from analysis.coding import codes_of, count_cells
-from analysis.errors import AnalysisInputError
+from analysis.errors import InsufficientDataError
 
 N_FOLDS = 10
 
@@ -298,10 +298,20 @@ def model_table(
     -------
     DataFrame
         Columns ``model, parameters, loglik, neg_loglik, AIC, BIC, RMSD, cv_loglik``.
+
+    Raises
+    ------
+    InsufficientDataError
+        Without answers, or when every answer is the same label.
     """
     n_answers = counts.sum()
     if n_answers == 0:
-        raise AnalysisInputError("integration models: no forced-choice answers")
+        raise InsufficientDataError("integration models: no forced-choice answers")
+    if np.count_nonzero(counts.sum(axis=(0, 1))) < 2:
+        raise InsufficientDataError(
+            "every answer so far is the same label: each model predicts it perfectly, so "
+            "the models cannot be compared"
+        )
     folds = _folds(by_participant, rng)
     rows = []
     for name, fit in MODELS.items():

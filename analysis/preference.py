@@ -12,7 +12,7 @@ from scipy import stats
 from statsmodels.stats.descriptivestats import sign_test
 from statsmodels.tools.sm_exceptions import PerfectSeparationWarning, SingularMatrixWarning
 
-from analysis.errors import AnalysisInputError
+from analysis.errors import AnalysisInputError, InsufficientDataError
 from analysis.multiple import adjust_p
 
 
@@ -21,7 +21,7 @@ def _check(df: pd.DataFrame, columns: Sequence[str]) -> None:
     if missing:
         raise AnalysisInputError(f"preference: no column(s) {missing} in the pairwise answers")
     if df.empty:
-        raise AnalysisInputError("preference: no pairwise answers")
+        raise InsufficientDataError("preference: no pairwise answers")
 
 
 def preference_table(
@@ -181,29 +181,39 @@ def order_model(
     -------
     DataFrame
         Columns ``term, estimate, se, z, p, note``.
+
+    Raises
+    ------
+    InsufficientDataError
+        When the order or the choice did not vary, or the order separates the choices.
     """
     _check(df, [condition, first, chosen])
     y = (df[condition] == target).astype(float).to_numpy()
     chose_first = (df[chosen].astype(str) == df[first].astype(str)).to_numpy()
     target_first = np.where(chose_first, y == 1, y == 0)
     terms = [f"b0: {target} (order-balanced)", "b1: shown first"]
-    if len(np.unique(target_first)) < 2 or len(np.unique(y)) < 2:
-        return pd.DataFrame(
-            {
-                "term": terms,
-                "estimate": np.nan,
-                "se": np.nan,
-                "z": np.nan,
-                "p": np.nan,
-                "note": "not fitted: order or choice did not vary",
-            }
+    problems = []
+    if len(np.unique(target_first)) < 2:
+        problems.append(f"{target} was always shown {'first' if target_first[0] else 'second'}")
+    if len(np.unique(y)) < 2:
+        problems.append(f"{target} was {'always' if y[0] else 'never'} chosen")
+    if problems:
+        raise InsufficientDataError(
+            "the order model needs both orders and both choices; so far " + " and ".join(problems)
         )
     x = sm.add_constant(np.where(target_first, 0.5, -0.5), has_constant="add")
     with warnings.catch_warnings(record=True) as caught:
-        # Separation is expected with few listeners; it is reported in the note column.
+        # Separation is expected with few listeners: caught here and refused below.
         for category in (PerfectSeparationWarning, SingularMatrixWarning, RuntimeWarning):
             warnings.simplefilter("always", category)
         result = sm.GLM(y, x, family=sm.families.Binomial()).fit()
+    if any(issubclass(w.category, PerfectSeparationWarning) for w in caught):
+        # With separation the likelihood has no maximum: the estimates printed would be
+        # wherever the iterations stopped.
+        raise InsufficientDataError(
+            "the order predicts every choice so far (perfect separation): the logit has no "
+            "finite estimate"
+        )
     note = "; ".join(sorted({str(w.message).splitlines()[0] for w in caught}))
     return pd.DataFrame(
         {

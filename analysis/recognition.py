@@ -10,7 +10,7 @@ import pandas as pd
 from scipy import integrate, optimize, special, stats
 
 from analysis.coding import codes_of, count_cells
-from analysis.errors import AnalysisInputError
+from analysis.errors import InsufficientDataError
 from analysis.multiple import adjust_p
 
 SQRT_2PI = float(np.sqrt(2 * np.pi))
@@ -188,7 +188,7 @@ def recognition_by_participant(
     """
     cong = congruent_answers(df, audio=audio, visual=visual, labels=labels)
     if cong.empty:
-        raise AnalysisInputError("recognition: no answers to congruent stimuli")
+        raise InsufficientDataError("recognition: no answers to congruent stimuli")
     ids, counts = participant_matrices(
         cong, participant=participant, stimulus=audio, response=response, labels=labels
     )
@@ -246,7 +246,7 @@ def recognition_table(
                 "Hu_max": part["Hu"].max(),
                 "pc_mean": part["pc"].mean(),
                 "t": t,
-                "df": len(part) - 1,
+                "df": len(part) - 1 if len(part) >= 2 else np.nan,
                 "p": p,
                 "p_wilcoxon": p_wilcoxon,
                 "dprime_one_vs_rest": dprime[i],
@@ -295,7 +295,7 @@ def agreement_table(pooled_counts: np.ndarray) -> pd.DataFrame:
     k = c.shape[0]
     total = c.sum()
     if total == 0:
-        raise AnalysisInputError("agreement: no congruent answers")
+        raise InsufficientDataError("agreement: no congruent answers")
     accuracy = np.trace(c) / total
     expected = float((c.sum(axis=1) * c.sum(axis=0)).sum() / total**2)
     kappa = (accuracy - expected) / (1 - expected) if expected < 1 else float("nan")

@@ -10,12 +10,13 @@ import html
 import json
 import platform
 import re
+import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import pandas as pd
@@ -39,7 +40,7 @@ from analysis.definition import (
     pairwise_spec,
     questions,
 )
-from analysis.errors import AnalysisInputError
+from analysis.errors import AnalysisInputError, InsufficientDataError
 from analysis.exclusions import apply_exclusions
 from analysis.io import Study, read_export
 from analysis.roles import ROLE_FLAGS, Roles, resolve_roles
@@ -49,27 +50,106 @@ DEFAULT_SEED = 20261211
 DEFAULT_PERMUTATIONS = 9999
 DEFAULT_BOOTSTRAP = 9999
 LIBRARIES = ("numpy", "pandas", "scipy", "statsmodels", "matplotlib", "ruamel.yaml")
+T = TypeVar("T")
+# Warnings about the code rather than the data: not recorded in the report, passed on.
+PASSED_ON = (DeprecationWarning, PendingDeprecationWarning, FutureWarning)
+# The three tables of DESIGN.md's output contract: always written, empty with this header
+# when they cannot be computed (yet).
+CONTRACT = {
+    "confusion": list(confusion.CONFUSION_COLUMNS),
+    "confusion_by_context": ["context", *confusion.CONFUSION_COLUMNS],
+    "preference": ["pair", "condition", "count", "n", "percent"],
+}
+CONTRACT_CAPTIONS = {
+    "confusion": "Confusion matrix (long form)",
+    "confusion_by_context": "Confusion matrix per context (long form)",
+    "preference": "Preference per pair and condition",
+}
 SECTIONS = ("context", "following", "recognition", "agreement", "models", "preference", "plots")
 
 
 @dataclass
 class _Writer:
-    """Collects the files written and the HTML of each section."""
+    """Collects the files written, the HTML of each section and what was not computed."""
 
     out_dir: Path
     figures: bool = True
     written: list[Path] = field(default_factory=list)
     html_parts: list[str] = field(default_factory=list)
+    not_computed: list[dict[str, str]] = field(default_factory=list)
+    warned: list[dict[str, str]] = field(default_factory=list)
+
+    def compute(self, kind: str, name: str, caption: str, fn: Callable[[], T]) -> T | None:
+        """Run one computation; on too little data note why and return None.
+
+        Warnings of the libraries (a degenerate fit, a test on constant values) do not
+        stop the report: the result is kept and the warning is shown beside it and listed
+        in metadata.json. Deprecation warnings are passed on, since they concern the code.
+        """
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                result = fn()
+            except InsufficientDataError as exc:
+                self.skip(kind, name, caption, str(exc))
+                result = None
+        messages: list[str] = []
+        for w in caught:
+            if issubclass(w.category, PASSED_ON):
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+                continue
+            message = f"{w.category.__name__}: {str(w.message).splitlines()[0]}"
+            if message not in messages:
+                messages.append(message)
+        for message in messages:
+            self.warned.append({"kind": kind, "name": name, "warning": message})
+            self.html_parts.append(
+                f'<p class="warning"><strong>{html.escape(caption)}</strong>: computed with a '
+                f"warning ({html.escape(message)})</p>"
+            )
+        return result
+
+    def skip(
+        self,
+        kind: str,
+        name: str,
+        caption: str,
+        reason: str,
+        *,
+        header: list[str] | None = None,
+    ) -> None:
+        """Write "not computed: reason" in place of a table, test or figure.
+
+        A table given a ``header`` is still written, empty, with those columns (the
+        contract tables); any other table or figure that was not computed has no file.
+        """
+        self.not_computed.append({"kind": kind, "name": name, "reason": reason})
+        self.html_parts.append(
+            f'<p class="not-computed"><strong>{html.escape(caption)}</strong>: not computed: '
+            f"{html.escape(reason)}</p>"
+        )
+        if header is not None:
+            self.table(name, pd.DataFrame(columns=header), caption, show=False)
 
     def table(
         self,
         name: str,
-        df: pd.DataFrame,
+        df: pd.DataFrame | Callable[[], pd.DataFrame] | None,
         caption: str,
         *,
         display: pd.DataFrame | None = None,
         show: bool = True,
-    ) -> None:
+        header: list[str] | None = None,
+    ) -> pd.DataFrame | None:
+        """Write a table (computing it first when given a function); return it or None."""
+        if callable(df):
+            df = self.compute("table", name, caption, df)
+            if df is None:
+                if header is not None:
+                    self.table(name, pd.DataFrame(columns=header), caption, show=False)
+                return None
+        if df is None:
+            return None
         tables = self.out_dir / "tables"
         tables.mkdir(parents=True, exist_ok=True)
         shown = df if display is None else display
@@ -89,11 +169,15 @@ class _Writer:
                 f'<div class="table">{to_html(shown, caption=caption)}'
                 f'<p class="files">{links}</p></div>'
             )
+        return df
 
     def figure(self, name: str, draw: Callable[[], Any], caption: str) -> None:
+        """Draw a figure and write it as PNG and SVG (nothing when figures are off)."""
         if not self.figures:
             return
-        fig = draw()
+        fig = self.compute("figure", name, caption, draw)
+        if fig is None:
+            return
         figures = self.out_dir / "figures"
         figures.mkdir(parents=True, exist_ok=True)
         png, svg = figures / f"{name}.png", figures / f"{name}.svg"
@@ -195,7 +279,10 @@ def build(
     Raises
     ------
     AnalysisInputError
-        When a role names a column the answers lack, or nothing is left to analyse.
+        When a role names a column the answers lack or holds empty values. Too few
+        answers for a table, test or figure is not an error: it is replaced by a
+        "not computed: <reason>" note in report.html and listed under ``not_computed`` in
+        metadata.json (the contract tables are still written, empty, with their header).
     """
     import matplotlib
 
@@ -206,12 +293,12 @@ def build(
     writer = _Writer(out_dir, figures=figures)
     rng = _rngs(seed)
     definition = study.definition
+    # Roles are checked on every forced-choice answer, excluded or not: a wrong role is a
+    # mistake in the input, not a matter of how many answers are left.
+    _check_roles(study.answers.loc[study.answers["kind"] == "forced_choice"], roles)
     kept, excluded = apply_exclusions(study.answers, exclusion_rules(definition))
-    if kept.empty:
-        raise AnalysisInputError("every answer was excluded: nothing left to analyse")
     fc = kept.loc[kept["kind"] == "forced_choice"]
-    _check_roles(fc, roles)
-    slug = str((definition or {}).get("slug") or kept["experiment"].iloc[0])
+    slug = str((definition or {}).get("slug") or study.answers["experiment"].iloc[0])
     writer.text(
         None,
         f"Study {slug}: {kept['participant'].nunique()} participants, "
@@ -223,11 +310,10 @@ def build(
     _sample_section(writer, study, kept, excluded)
     params = {"n_permutations": n_permutations, "n_bootstrap": n_bootstrap}
     if fc.empty:
-        writer.text(
-            "Identification",
-            "No forced-choice answers: sections on the confusion "
-            "matrix, context, channels and models are left out.",
-        )
+        reason = _nothing_left("forced_choice", study, kept)
+        writer.text("Identification", f"Not computed: {reason}.")
+        for name in ("confusion", "confusion_by_context"):
+            writer.skip("table", name, CONTRACT_CAPTIONS[name], reason, header=CONTRACT[name])
     else:
         levels = factor_levels(definition)
         audio_levels = levels.get(roles.audio) or levels_of(fc[roles.audio])
@@ -265,9 +351,8 @@ def build(
         say("integration models")
         _model_section(writer, **shared)
     pw = kept.loc[kept["kind"] == "pairwise"]
-    if not pw.empty:
-        say("preference")
-        _preference_section(writer, pw, definition)
+    say("preference")
+    _preference_section(writer, pw, definition, _nothing_left("pairwise", study, kept))
     q = kept.loc[kept["kind"] == "question"]
     if not q.empty:
         _questionnaire_section(writer, q, definition)
@@ -279,6 +364,8 @@ def build(
         "answers_in_export": len(study.answers),
         "answers_analysed": len(kept),
         "participants": int(kept["participant"].nunique()),
+        "not_computed": writer.not_computed,
+        "warnings": writer.warned,
         "generated_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "libraries": library_versions(),
     }
@@ -287,9 +374,18 @@ def build(
     writer.written.append(meta_path)
     say("report.html")
     report_path = out_dir / "report.html"
-    report_path.write_text(_page(slug, writer.html_parts, run), encoding="utf-8")
+    report_path.write_text(_page(slug, writer, run), encoding="utf-8")
     writer.written.insert(0, report_path)
     return writer.written
+
+
+def _nothing_left(kind: str, study: Study, kept: pd.DataFrame) -> str:
+    """Say why no answers of a kind are analysed: none given yet, or all excluded."""
+    given = int((study.answers["kind"] == kind).sum())
+    label = kind.replace("_", "-")
+    if given == 0:
+        return f"no {label} answers in the export yet"
+    return f"all {given} {label} answers were excluded by the playback rules"
 
 
 def _check_roles(fc: pd.DataFrame, roles: Roles) -> None:
@@ -320,7 +416,9 @@ def _sample_section(
         "whose answers are analysed.",
     )
     writer.table(
-        "participants_summary", survey.participant_summary(study.participants, kept), "Participants"
+        "participants_summary",
+        lambda: survey.participant_summary(study.participants, kept),
+        "Participants",
     )
     notes = (
         "Answers are dropped when the export's excluded column names a rule; rules "
@@ -348,7 +446,7 @@ def _confusion_section(
         "bold cells are the congruent stimuli's correct answers "
         f"(chance {100 / len(labels):.0f} %). percent is unrounded in the CSV.",
     )
-    writer.table("confusion", cm, "Confusion matrix (long form)", show=False)
+    writer.table("confusion", cm, CONTRACT_CAPTIONS["confusion"], show=False)
     writer.table(
         "confusion_table1",
         _wide_display(cm),
@@ -359,27 +457,35 @@ def _confusion_section(
         lambda: _drawn((11, 4.8), plots.plot_confusion, cm, colors=colors),
         "Response distribution per audio-visual stimulus.",
     )
-    if roles.context:
-        by_ctx = confusion.confusion_table(
-            fc,
-            audio=roles.audio,
-            visual=roles.visual,
-            context=roles.context,
-            labels=labels,
-            audio_levels=audio_levels,
-            visual_levels=visual_levels,
+    if not roles.context:
+        writer.skip(
+            "table",
+            "confusion_by_context",
+            CONTRACT_CAPTIONS["confusion_by_context"],
+            "the study has no context factor",
+            header=CONTRACT["confusion_by_context"],
         )
-        writer.table(
-            "confusion_by_context", by_ctx, "Confusion matrix per context (long form)", show=False
-        )
-        with writer.folded("The confusion matrix per context level"):
-            for level, part in by_ctx.groupby("context", sort=False, observed=True):
-                writer.text(None, f"Context {level}:")
-                writer.table(
-                    f"confusion_table1_{_slug(level)}",
-                    _wide_display(part.drop(columns="context")),
-                    f"Confusion matrix, context {level}",
-                )
+        return cm
+    by_ctx = confusion.confusion_table(
+        fc,
+        audio=roles.audio,
+        visual=roles.visual,
+        context=roles.context,
+        labels=labels,
+        audio_levels=audio_levels,
+        visual_levels=visual_levels,
+    )
+    writer.table(
+        "confusion_by_context", by_ctx, CONTRACT_CAPTIONS["confusion_by_context"], show=False
+    )
+    with writer.folded("The confusion matrix per context level"):
+        for level, part in by_ctx.groupby("context", sort=False, observed=True):
+            writer.text(None, f"Context {level}:")
+            writer.table(
+                f"confusion_table1_{_slug(level)}",
+                _wide_display(part.drop(columns="context")),
+                f"Confusion matrix, context {level}",
+            )
     return cm
 
 
@@ -417,17 +523,6 @@ def _context_section(
     counts = context.context_counts(
         fc, context=roles.context, labels=labels, context_levels=ctx_levels
     )
-    say(f"context bias: Monte Carlo and stratified permutation (B = {n_permutations})")
-    tests = context.context_tests(counts, n_resamples=n_permutations, rng=rng["context"])
-    perm = context.stratified_permutation_g(
-        fc,
-        context=roles.context,
-        strata=["participant", roles.audio, roles.visual],
-        labels=labels,
-        context_levels=ctx_levels,
-        n_permutations=n_permutations,
-        rng=rng["context"],
-    )
     writer.text(
         "Context bias",
         f"Response totals per {roles.context} level. Every participant judges each "
@@ -440,27 +535,53 @@ def _context_section(
         "not converge, and its Wald test is then not trustworthy.",
     )
     writer.table("context_counts", counts, "Responses per context, adjusted residuals")
+    say(f"context bias: Monte Carlo and stratified permutation (B = {n_permutations})")
+    perm = writer.compute(
+        "test",
+        "context_tests: stratified permutation G",
+        "Stratified permutation test of context bias",
+        lambda: context.stratified_permutation_g(
+            fc,
+            context=roles.context,
+            strata=["participant", roles.audio, roles.visual],
+            labels=labels,
+            context_levels=ctx_levels,
+            n_permutations=n_permutations,
+            rng=rng["context"],
+        ),
+    )
+    tests = writer.compute(
+        "test",
+        "context_tests: pooled chi-square, G, Monte Carlo",
+        "Pooled tests of context bias (chi-square, G, Cramer's V, Monte Carlo)",
+        lambda: context.context_tests(counts, n_resamples=n_permutations, rng=rng["context"]),
+    )
+    computed = [part for part in (perm, tests) if part is not None]
+    if computed:
+        writer.table(
+            "context_tests", pd.concat(computed, ignore_index=True), "Tests of context bias"
+        )
     say("context bias per stimulus (exploratory)")
-    screen = context.context_by_cell(
-        fc,
-        context=roles.context,
-        audio=roles.audio,
-        visual=roles.visual,
-        labels=labels,
-        context_levels=ctx_levels,
-        n_permutations=min(n_permutations, 1999),
-        rng=rng["context"],
-    )
-    writer.table(
-        "context_tests", pd.concat([perm, tests], ignore_index=True), "Tests of context bias"
-    )
     with writer.folded("Exploratory: context bias per audio-visual stimulus"):
         writer.text(
             None,
             "G per stimulus with context shuffled within participant, "
             "Benjamini-Hochberg FDR over stimuli; sparse tables: a screen only.",
         )
-        writer.table("context_by_stimulus", screen, "Context bias per stimulus (exploratory)")
+        writer.table(
+            "context_by_stimulus",
+            lambda: context.context_by_cell(
+                fc,
+                context=roles.context,
+                audio=roles.audio,
+                visual=roles.visual,
+                labels=labels,
+                context_levels=ctx_levels,
+                n_permutations=min(n_permutations, 1999),
+                rng=rng["context"],
+            ),
+            "Context bias per stimulus (exploratory)",
+        )
     writer.figure(
         "context_bias",
         lambda: _drawn((8, 4.5), plots.plot_context_bias, counts, colors=colors),
@@ -496,6 +617,15 @@ def _channel_section(
         )
 
 
+FOLLOWING_OUTPUTS = (
+    ("table", "incongruent_following", "Channel following per incongruent pair"),
+    ("table", "incongruent_following_participants", "Channel following per participant and pair"),
+    ("table", "incongruent_gee", "GEE: logit P(answer follows the face), bias-reduced SE"),
+    ("figure", "incongruent_following", "Channel following per incongruent pair"),
+    ("figure", "incongruent_distributions", "Response distribution of every incongruent stimulus"),
+)
+
+
 def _following_section(
     writer: _Writer,
     cm: pd.DataFrame,
@@ -508,21 +638,6 @@ def _following_section(
     n_bootstrap,
     **_: Any,
 ) -> None:
-    inc = channels.incongruent_answers(fc, audio=roles.audio, visual=roles.visual)
-    if inc.empty:
-        writer.text("Incongruent stimuli", "No incongruent stimuli in the answers.")
-        return
-    by_p = channels.following_by_participant(inc, audio=roles.audio, visual=roles.visual)
-    table = channels.following_table(
-        inc, by_p, n_resamples=n_permutations, n_bootstrap=n_bootstrap, rng=rng["following"]
-    )
-    gee = channels.following_gee(
-        inc,
-        participant="participant",
-        audio=roles.audio,
-        visual=roles.visual,
-        context=roles.context,
-    )
     writer.text(
         "Incongruent stimuli",
         "Share of answers that follow the face (pV), the voice (pA) or neither (pO). "
@@ -534,18 +649,60 @@ def _following_section(
         "design has no unimodal baseline, so dominance is relative to how expressive "
         "each channel of this talking head is.",
     )
-    writer.table("incongruent_following", table, "Channel following per incongruent pair")
+    inc = channels.incongruent_answers(fc, audio=roles.audio, visual=roles.visual)
+    if inc.empty:
+        for kind, name, caption in FOLLOWING_OUTPUTS:
+            if kind == "table" or writer.figures:
+                writer.skip(kind, name, caption, "no answers to incongruent stimuli yet")
+        return
+    by_p = channels.following_by_participant(inc, audio=roles.audio, visual=roles.visual)
+    following = writer.table(
+        "incongruent_following",
+        lambda: channels.following_table(
+            inc, by_p, n_resamples=n_permutations, n_bootstrap=n_bootstrap, rng=rng["following"]
+        ),
+        "Channel following per incongruent pair",
+    )
+    n_people = inc["participant"].nunique()
+    if following is not None and n_people < 2:
+        writer.skip(
+            "columns",
+            "incongruent_following: D_t_low/high, D_boot_low/high, GEE model row",
+            "Intervals of D and the GEE row",
+            "one participant so far: no between-participant variance",
+        )
+    if following is not None and n_people <= 5:
+        writer.text(
+            None,
+            f"With {n_people} participant(s) the exact sign-flip p cannot be below "
+            f"2^(1-n) = {2.0 ** (1 - n_people):.3g}.",
+        )
     writer.table(
         "incongruent_following_participants",
         by_p,
         "Channel following per participant and pair",
         show=False,
     )
-    writer.table("incongruent_gee", gee, "GEE: logit P(answer follows the face), bias-reduced SE")
-    intervals = channels.following_intervals(by_p)
+    writer.table(
+        "incongruent_gee",
+        lambda: channels.following_gee(
+            inc,
+            participant="participant",
+            audio=roles.audio,
+            visual=roles.visual,
+            context=roles.context,
+        ),
+        "GEE: logit P(answer follows the face), bias-reduced SE",
+    )
     writer.figure(
         "incongruent_following",
-        lambda: _drawn((12, 4.5), plots.plot_following, intervals, by_p, rng=rng["plots"]),
+        lambda: _drawn(
+            (12, 4.5),
+            plots.plot_following,
+            channels.following_intervals(by_p),
+            by_p,
+            rng=rng["plots"],
+        ),
         "Channel following per incongruent pair.",
     )
     present = set(zip(inc[roles.audio].astype(str), inc[roles.visual].astype(str), strict=True))
@@ -574,24 +731,17 @@ def _distribution_grid(
     return fig
 
 
+RECOGNITION_OUTPUTS = (
+    ("table", "recognition", "Recognition of congruent stimuli per emotion"),
+    ("table", "recognition_participants", "Recognition per participant"),
+    ("table", "agreement", "Overall accuracy and agreement (congruent stimuli)"),
+    ("figure", "hu_vs_chance", "Unbiased hit rate against chance per emotion"),
+)
+
+
 def _recognition_section(
     writer: _Writer, *, fc, roles, labels, colors, rng, n_bootstrap, **_: Any
 ) -> None:
-    cong = recognition.congruent_answers(fc, audio=roles.audio, visual=roles.visual, labels=labels)
-    if cong.empty:
-        writer.text("Recognition of congruent stimuli", "No congruent stimuli in the answers.")
-        return
-    by_p = recognition.recognition_by_participant(
-        fc, audio=roles.audio, visual=roles.visual, labels=labels
-    )
-    _, pooled = recognition.participant_matrices(
-        cong.assign(_all="all"),
-        participant="_all",
-        stimulus=roles.audio,
-        response="response",
-        labels=labels,
-    )
-    table = recognition.recognition_table(by_p, pooled[0], labels)
     writer.text(
         "Recognition of congruent stimuli",
         "Raw hit rate H and Wagner's (1993) unbiased hit rate Hu = hits^2 / (stimuli x "
@@ -602,36 +752,66 @@ def _recognition_section(
         f"Chance for H is 1/{len(labels)}. d' one-vs-rest uses the log-linear "
         "correction.",
     )
-    writer.table("recognition", table, "Recognition of congruent stimuli per emotion")
-    writer.table("recognition_participants", by_p, "Recognition per participant", show=False)
-    writer.table(
-        "agreement",
-        recognition.agreement_table(pooled[0]),
-        "Overall accuracy and agreement (congruent stimuli)",
-    )
+    cong = recognition.congruent_answers(fc, audio=roles.audio, visual=roles.visual, labels=labels)
+    if cong.empty:
+        for kind, name, caption in RECOGNITION_OUTPUTS:
+            if kind == "table" or writer.figures:
+                writer.skip(kind, name, caption, "no answers to congruent stimuli yet")
+    else:
+        by_p = recognition.recognition_by_participant(
+            fc, audio=roles.audio, visual=roles.visual, labels=labels
+        )
+        _, pooled = recognition.participant_matrices(
+            cong.assign(_all="all"),
+            participant="_all",
+            stimulus=roles.audio,
+            response="response",
+            labels=labels,
+        )
+        table = writer.table(
+            "recognition",
+            lambda: recognition.recognition_table(by_p, pooled[0], labels),
+            RECOGNITION_OUTPUTS[0][2],
+        )
+        if table is not None and table["p"].isna().all():
+            writer.skip(
+                "columns",
+                "recognition: t, p, p_wilcoxon, p_holm",
+                "Tests of Hu against chance",
+                "one participant so far"
+                if table["participants"].max() < 2
+                else "Hu - pc does not vary between the participants",
+            )
+        writer.table("recognition_participants", by_p, RECOGNITION_OUTPUTS[1][2], show=False)
+        writer.table(
+            "agreement", lambda: recognition.agreement_table(pooled[0]), RECOGNITION_OUTPUTS[2][2]
+        )
+        writer.figure(
+            "hu_vs_chance",
+            lambda: _drawn((7, 4), plots.plot_hu, by_p, colors=colors),
+            "Unbiased hit rate against chance per emotion.",
+        )
     congruent = fc[roles.audio].astype(str) == fc[roles.visual].astype(str)
-    fleiss = agreement.fleiss_table(
-        fc,
-        item="trial",
-        labels=labels,
-        n_bootstrap=n_bootstrap,
-        rng=rng["agreement"],
-        subsets={
-            "congruent": congruent,
-            "incongruent": ~congruent,
-            "all": pd.Series(True, index=fc.index),
-        },
-    )
     writer.text(
         None,
         "Fleiss' kappa treats the listeners as raters of the trials "
         "(95 % percentile bootstrap over trials).",
     )
-    writer.table("fleiss_kappa", fleiss, "Agreement between listeners (Fleiss' kappa)")
-    writer.figure(
-        "hu_vs_chance",
-        lambda: _drawn((7, 4), plots.plot_hu, by_p, colors=colors),
-        "Unbiased hit rate against chance per emotion.",
+    writer.table(
+        "fleiss_kappa",
+        lambda: agreement.fleiss_table(
+            fc,
+            item="trial",
+            labels=labels,
+            n_bootstrap=n_bootstrap,
+            rng=rng["agreement"],
+            subsets={
+                "congruent": congruent,
+                "incongruent": ~congruent,
+                "all": pd.Series(True, index=fc.index),
+            },
+        ),
+        "Agreement between listeners (Fleiss' kappa)",
     )
 
 
@@ -648,7 +828,6 @@ def _model_section(
     )
     counts = integration.cell_counts(fc, **kwargs)
     per_p = integration.cell_counts(fc, participant="participant", **kwargs)
-    models = integration.model_table(counts, by_participant=per_p, rng=rng["models"])
     writer.text(
         "Integration models",
         "FLMP (relative goodness rule = main-effects multinomial logit, response ~ "
@@ -658,18 +837,52 @@ def _model_section(
         "log-likelihood over participant folds (higher is better). Without unimodal "
         "conditions channel values are identified only up to a per-response scale.",
     )
-    writer.table("integration_models", models, "Integration models")
-    writer.table(
-        "integration_tests",
-        integration.lr_tests(models),
-        "Likelihood-ratio tests between nested models",
+    models = writer.table(
+        "integration_models",
+        lambda: integration.model_table(counts, by_participant=per_p, rng=rng["models"]),
+        "Integration models",
     )
+    if models is not None and fc["participant"].nunique() < 2:
+        writer.skip(
+            "columns",
+            "integration_models: cv_loglik",
+            "Cross-validated log-likelihood",
+            "one participant so far: no participant to hold out",
+        )
+    caption = "Likelihood-ratio tests between nested models"
+    if models is None:
+        writer.skip("table", "integration_tests", caption, "the models were not fitted")
+    else:
+        writer.table("integration_tests", lambda: integration.lr_tests(models), caption)
+
+
+PREFERENCE_OUTPUTS = (
+    ("table", "preference", "Preference per pair and condition"),
+    ("table", "preference_position", "Choice of the first-shown clip"),
+    ("table", "preference_order_model", "Order model of the preference"),
+    ("table", "preference_listeners", "Listeners as the unit: preference across pairs"),
+    ("figure", "preference", "Preference per pair"),
+)
 
 
 def _preference_section(
-    writer: _Writer, pw: pd.DataFrame, definition: dict[str, Any] | None
+    writer: _Writer, pw: pd.DataFrame, definition: dict[str, Any] | None, why_empty: str
 ) -> None:
     spec = pairwise_spec(definition)
+    if pw.empty:
+        if spec is None:
+            reason = "the study has no pairwise block"
+        else:
+            writer.text("Preference", f"Not computed: {why_empty}.")
+            reason = why_empty
+        writer.skip(
+            "table", "preference", PREFERENCE_OUTPUTS[0][2], reason, header=CONTRACT["preference"]
+        )
+        if spec is not None:
+            for kind, name, caption in PREFERENCE_OUTPUTS[1:]:
+                if kind == "table" or writer.figures:
+                    writer.skip(kind, name, caption, reason)
+        return
     conditions = list(spec.conditions) if spec else sorted(pw["chosen_condition"].unique())
     pairs = [
         p for p in (spec.pairs if spec else sorted(pw["pair"].unique())) if p in set(pw["pair"])
@@ -687,18 +900,18 @@ def _preference_section(
         "beside it). The first-position rate is how often the clip shown first was "
         "chosen; with n = 10 only 0-1 or 9-10 of 10 can reach p < .05.",
     )
-    writer.table("preference", table, "Preference per pair and condition")
-    writer.table("preference_position", position, "Choice of the first-shown clip")
+    writer.table("preference", table, PREFERENCE_OUTPUTS[0][2])
+    writer.table("preference_position", position, PREFERENCE_OUTPUTS[1][2])
     target = conditions[0]
     if len(conditions) == 2 and {"first", "chosen"} <= set(pw.columns):
         writer.table(
             "preference_order_model",
-            preference.order_model(pw, target=target),
+            lambda: preference.order_model(pw, target=target),
             f"logit P({target}) = b0 + b1 x order (order +.5: {target} shown first)",
         )
     writer.table(
         "preference_listeners",
-        preference.listener_preference(pw, target=target),
+        lambda: preference.listener_preference(pw, target=target),
         f"Listeners as the unit: share of pairs where {target} was chosen, sign test",
     )
     writer.figure(
@@ -713,8 +926,12 @@ def _questionnaire_section(
 ) -> None:
     asked = questions(definition)
     writer.text("Exit questionnaire", "Answers to the closed questions, and the comments.")
-    writer.table("questionnaire", survey.questionnaire_counts(q, questions=asked), "Exit questions")
-    writer.table("comments", survey.comments(q, questions=asked), "Comments")
+    writer.table(
+        "questionnaire",
+        lambda: survey.questionnaire_counts(q, questions=asked),
+        "Exit questions",
+    )
+    writer.table("comments", lambda: survey.comments(q, questions=asked), "Comments")
 
 
 CSS = """
@@ -730,10 +947,12 @@ td.num,th.num{text-align:right;font-variant-numeric:tabular-nums}
 figure{margin:1em 0}figure svg{max-width:100%;height:auto}
 figcaption,.files{font-size:.8em;color:#555}
 nav a{margin-right:1em}.meta{font-size:.8em;color:#555}
+.not-computed,.warning,.not-computed-summary{color:#8a4b00}
 """
 
 
-def _page(slug: str, parts: list[str], run: dict[str, Any]) -> str:
+def _page(slug: str, writer: _Writer, run: dict[str, Any]) -> str:
+    parts = writer.html_parts
     headings = re.findall(r'<h2 id="([^"]+)">([^<]+)</h2>', "".join(parts))
     nav = " ".join(f'<a href="#{anchor}">{title}</a>' for anchor, title in headings)
     meta = html.escape(json.dumps(run, indent=1))
@@ -741,9 +960,30 @@ def _page(slug: str, parts: list[str], run: dict[str, Any]) -> str:
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f"<title>avlab analysis: {html.escape(slug)}</title><style>{CSS}</style></head><body>"
         f"<h1>Analysis of {html.escape(slug)}</h1><nav>{nav}</nav>"
+        + _summary(writer)
         + "\n".join(parts)
         + f'<h2 id="metadata">Reproducibility</h2><pre class="meta">{meta}</pre>'
         "</body></html>\n"
+    )
+
+
+def _summary(writer: _Writer) -> str:
+    """List, at the top of the page, what was not computed and what warned."""
+    items = [
+        f"<li>{html.escape(entry['kind'])} {html.escape(entry['name'])}: not computed: "
+        f"{html.escape(entry['reason'])}</li>"
+        for entry in writer.not_computed
+    ] + [
+        f"<li>{html.escape(entry['kind'])} {html.escape(entry['name'])}: computed with a "
+        f"warning ({html.escape(entry['warning'])})</li>"
+        for entry in writer.warned
+    ]
+    if not items:
+        return '<p class="complete">Every table, test and figure was computed.</p>'
+    return (
+        '<div class="not-computed-summary"><p>With the answers so far, '
+        f"{len(writer.not_computed)} item(s) could not be computed and {len(writer.warned)} "
+        "warned; each is also noted where it would appear.</p><ul>" + "".join(items) + "</ul></div>"
     )
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -65,10 +66,22 @@ def test_empty_study_is_refused(raw_answers, make_export):
         read_export(make_export(raw_answers.iloc[0:0]))
 
 
-def test_every_answer_excluded_is_refused(raw_answers, make_export, tmp_path):
+def test_every_answer_excluded_still_writes_the_report_and_says_why(
+    raw_answers, make_export, tmp_path
+):
+    # A first participant whose browser blocked autoplay: the experimenter must see that,
+    # not an error.
     raw_answers["excluded"] = "autoplay_blocked"
-    with pytest.raises(AnalysisInputError, match="excluded"):
-        analyze_export(make_export(raw_answers), tmp_path / "out")
+    out = tmp_path / "out"
+    analyze_export(make_export(raw_answers), out, n_permutations=19, n_bootstrap=19)
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert (
+        f"all {(raw_answers['kind'] == 'forced_choice').sum()} forced-choice answers were" in page
+    )
+    exclusions = pd.read_csv(out / "tables" / "exclusions.csv")
+    assert exclusions.set_index("rule").loc["autoplay_blocked", "excluded"] == len(raw_answers)
+    for name in ("confusion", "confusion_by_context", "preference"):
+        assert pd.read_csv(out / "tables" / f"{name}.csv").empty
 
 
 def test_completed_participant_without_answers_is_named(raw_answers, make_export):
@@ -205,8 +218,15 @@ def test_tiny_study_is_analysed_without_warnings(raw_answers, make_export, tmp_p
     analyze_export(export, tmp_path / "out", n_permutations=49, n_bootstrap=49, figures=False)
     following = pd.read_csv(tmp_path / "out" / "tables" / "incongruent_following.csv")
     assert (following.loc[following["row"] == "pair", "participants"] == len(people)).all()
-    fleiss = pd.read_csv(tmp_path / "out" / "tables" / "fleiss_kappa.csv")
-    assert fleiss["kappa_low"].isna().all() == (len(people) == 1)
+    fleiss_csv = tmp_path / "out" / "tables" / "fleiss_kappa.csv"
+    meta = json.loads((tmp_path / "out" / "metadata.json").read_text(encoding="utf-8"))
+    assert meta["warnings"] == []
+    not_computed = {entry["name"] for entry in meta["not_computed"]}
+    if len(people) == 1:
+        # One rater per trial: kappa is undefined, so the table is replaced by a note.
+        assert not fleiss_csv.exists() and "fleiss_kappa" in not_computed
+    else:
+        assert pd.read_csv(fleiss_csv)["kappa_low"].notna().all()
 
 
 def test_randomly_thinned_simulated_study_is_analysed(tmp_path, make_export):
