@@ -83,6 +83,12 @@ def fleiss_table(
     InsufficientDataError
         When no subset has a defined kappa: no trial rated twice, or a single label used.
     """
+    per_trial = df[item].astype(str).value_counts()
+    if per_trial.empty or per_trial.max() < 2:
+        raise InsufficientDataError(
+            "no trial has been rated by two participants yet: agreement between "
+            "listeners needs at least two ratings of the same trial"
+        )
     rows = []
     for name, mask in subsets.items():
         part = df.loc[mask]
@@ -116,12 +122,6 @@ def fleiss_table(
         rows, columns=["subset", "items", "ratings", "kappa", "kappa_low", "kappa_high"]
     )
     if out["kappa"].isna().all():
-        per_trial = df[item].astype(str).value_counts()
-        if per_trial.empty or per_trial.max() < 2:
-            raise InsufficientDataError(
-                "no trial has been rated by two participants yet: agreement between "
-                "listeners needs at least two ratings of the same trial"
-            )
         raise InsufficientDataError(
             "every rating so far is the same label, so chance agreement is 1 and kappa is 0/0"
         )

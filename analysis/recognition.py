@@ -137,7 +137,7 @@ def mafc_dprime(p_correct: float, m: int) -> float:
     Returns
     -------
     float
-        d' (inf for P = 1, NaN for P outside [0, 1]).
+        d' (inf for P = 1, -inf for P = 0, NaN for P outside [0, 1]).
 
     Examples
     --------
@@ -158,6 +158,12 @@ def mafc_dprime(p_correct: float, m: int) -> float:
         )
         return value - p_correct
 
+    # P = 0 (or a P below what d' = -10 gives, e.g. no hit among a few answers) has no
+    # finite d': report the infinite limit rather than fail on an unbracketed root.
+    if proportion(-10.0) >= 0:
+        return float("-inf")
+    if proportion(15.0) <= 0:
+        return float("inf")
     return float(optimize.brentq(proportion, -10.0, 15.0, xtol=1e-10))
 
 
