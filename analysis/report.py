@@ -1,6 +1,22 @@
 """Build the analysis folder of a study: tables/, figures/, report.html, metadata.json.
 
 This is the only module of the package that writes files.
+
+A partly completed study is analysed with the answers it has. Every valid export gets a
+report, even one whose answers were all excluded: each table, test or figure that the data
+present cannot support (too few participants, a single response label, no answers of a kind
+yet, perfect separation ...) is replaced by "not computed: <reason>" where it would appear,
+listed at the top of report.html, and recorded in metadata.json under ``not_computed``
+(``kind`` table / test / figure / columns, ``name``, ``reason``; ``columns`` means a table was
+written but some of its columns are empty, e.g. t intervals with one participant). The
+statistics modules signal this by raising :class:`analysis.errors.InsufficientDataError`;
+any other :class:`analysis.errors.AnalysisInputError` (a missing column, an unknown label, a
+wrong factor role) still stops the analysis. A table that was not computed has no files,
+except the three contract tables of DESIGN.md (confusion, confusion_by_context, preference):
+they are always written, empty with their header when there is nothing to count. A warning
+raised by a library while computing an item does not stop the report either: the result is
+kept, marked "computed with a warning" on the page and listed under ``warnings`` in
+metadata.json; deprecation and future warnings concern the code and are passed on.
 """
 
 from __future__ import annotations

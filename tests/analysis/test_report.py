@@ -107,6 +107,9 @@ def test_metadata_has_seed_resamples_and_versions(report):
     assert meta["n_permutations"] == FAST["n_permutations"]
     assert {"numpy", "pandas", "scipy", "statsmodels", "matplotlib"} <= set(meta["libraries"])
     assert meta["answers_in_export"] - meta["answers_analysed"] == 3
+    # The complete tutor study supports everything, and no library warned on the way.
+    assert meta["not_computed"] == [] and meta["warnings"] == []
+    assert "Every table, test and figure was computed." in (out / "report.html").read_text()
 
 
 def test_exclusions_and_questionnaire_reported(report):
