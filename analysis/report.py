@@ -447,14 +447,14 @@ def _sample_section(
 def _confusion_section(
     writer: _Writer, *, fc, roles, labels, audio_levels, visual_levels, colors, **_: Any
 ) -> pd.DataFrame:
-    cm = confusion.confusion_table(
-        fc,
+    cells = dict(
         audio=roles.audio,
         visual=roles.visual,
         labels=labels,
         audio_levels=audio_levels,
         visual_levels=visual_levels,
     )
+    cm = confusion.confusion_table(fc, **cells)
     writer.text(
         "Confusion matrix",
         f"Responses per {roles.audio} (audio) x {roles.visual} (visual) stimulus, "
@@ -482,15 +482,7 @@ def _confusion_section(
             header=CONTRACT["confusion_by_context"],
         )
         return cm
-    by_ctx = confusion.confusion_table(
-        fc,
-        audio=roles.audio,
-        visual=roles.visual,
-        context=roles.context,
-        labels=labels,
-        audio_levels=audio_levels,
-        visual_levels=visual_levels,
-    )
+    by_ctx = confusion.confusion_table(fc, context=roles.context, **cells)
     writer.table(
         "confusion_by_context", by_ctx, CONTRACT_CAPTIONS["confusion_by_context"], show=False
     )
