@@ -20,27 +20,16 @@ from typing import Any
 import sqlalchemy as sa
 from sqlalchemy.orm import Session
 
+from analysis.io import ANSWER_COLUMNS, PAIRWISE_COLUMNS, PLAYBACK_COLUMNS
 from app.definition import Definition, ExclusionRule, Trial
 from app.kinds import Context, kind_of
 from app.models import Answer, Experiment, Participant, Presentation
 from app.services.definitions import definition_of
 
 EXPORT_FORMAT = "avlab-export/1"
-LEADING_COLUMNS = (
-    "experiment",
-    "participant",
-    "block",
-    "kind",
-    "trial",
-    "position",
-    "response",
-    "rt_ms",
-    "replays",
-    "presented_at",
-    "answered_at",
-)
-PLAYBACK_COLUMNS = ("onset_lag_ms", "played_to_end", "stalls", "autoplay_blocked", "excluded")
-PAIRWISE_COLUMNS = ("pair", "first", "chosen", "chosen_condition")
+# The column names of the contract are defined once, by the reader of the files (analysis is
+# pure and importable from here; it must not import the app).
+LEADING_COLUMNS = ANSWER_COLUMNS
 PARTICIPANT_TAIL = ("started_at", "completed_at", "status", "list")
 
 

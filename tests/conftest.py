@@ -73,8 +73,9 @@ def make_template(backend: str, tmp_path_factory: pytest.TempPathFactory) -> dic
         path = instance / "template.sqlite3"
         _migrate(f"sqlite:///{path}", instance)
         return {"backend": "sqlite", "path": path}
-    engine = sa.create_engine(os.environ["TEST_DATABASE_URL"].replace(
-        "postgresql://", "postgresql+psycopg://", 1))
+    engine = sa.create_engine(
+        os.environ["TEST_DATABASE_URL"].replace("postgresql://", "postgresql+psycopg://", 1)
+    )
     with engine.begin() as conn:
         conn.execute(sa.text(f"DROP SCHEMA IF EXISTS {PG_SCHEMA} CASCADE"))
         conn.execute(sa.text(f"CREATE SCHEMA {PG_SCHEMA}"))
@@ -84,8 +85,9 @@ def make_template(backend: str, tmp_path_factory: pytest.TempPathFactory) -> dic
 
 
 @pytest.fixture(scope="session", params=_backends())
-def database_template(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
-                      ) -> dict[str, Any]:
+def database_template(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> dict[str, Any]:
     """A migrated database per backend (tests using it run once per backend)."""
     return make_template(request.param, tmp_path_factory)
 

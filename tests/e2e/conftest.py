@@ -16,17 +16,9 @@ from typing import Any
 import pytest
 from playwright.sync_api import Browser, Page, sync_playwright
 
+from synthesis.render import CHROMIUM, CHROMIUM_ARGS
 from tests.conftest import ROOT, database_url_for
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 ARTIFACTS = ROOT / "test-artifacts"
 
 
@@ -37,13 +29,17 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser() -> Iterator[Browser]:
-    """Headless Chromium (Debian's), driven by Playwright."""
+    """Headless Chromium (Debian's), driven by Playwright.
+
+    Module scope: Playwright's sync API runs an event loop while it is open, and other test
+    modules (tests/synthesis) start their own; one open across the session would collide.
+    """
     if not Path(CHROMIUM).exists():
         raise RuntimeError(f"{CHROMIUM} is missing: apt-get install chromium (.ci/run does)")
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        b = p.chromium.launch(executable_path=CHROMIUM, args=list(CHROMIUM_ARGS))
         yield b
         b.close()
 
@@ -71,8 +67,9 @@ class LiveServer:
         )
 
 
-def serve_study(template: dict[str, Any], tmp_path: Path, definition: Path, n: int
-                ) -> Iterator[LiveServer]:
+def serve_study(
+    template: dict[str, Any], tmp_path: Path, definition: Path, n: int
+) -> Iterator[LiveServer]:
     """Import a study with n participants on a fresh database, serve it, stop it after."""
     from app.extensions import db
     from app.media import MediaStore
@@ -87,17 +84,27 @@ def serve_study(template: dict[str, Any], tmp_path: Path, definition: Path, n: i
     app = server.app()
     with app.app_context():
         owner = create_user(db.session, "e2e", "e2e-password")
-        experiment = import_experiment(db.session, definition, owner=owner,
-                                       store=MediaStore(media)).experiment
+        experiment = import_experiment(
+            db.session, definition, owner=owner, store=MediaStore(media)
+        ).experiment
         server.tokens = [p.token for p in create_participants(db.session, experiment, n)]
         db.session.remove()
         db.engine.dispose()
     port = free_port()
-    env = {**os.environ, "AVLAB_INSTANCE_PATH": str(instance), "DATABASE_URL": database_url,
-           "SECRET_KEY": "e2e-secret"}
+    env = {
+        **os.environ,
+        "AVLAB_INSTANCE_PATH": str(instance),
+        "DATABASE_URL": database_url,
+        "SECRET_KEY": "e2e-secret",
+    }
     log = open(tmp_path / "server.log", "w")
-    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--host", "127.0.0.1",
-                             "--port", str(port)], env=env, stdout=log, stderr=log, cwd=ROOT)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app", "serve", "--host", "127.0.0.1", "--port", str(port)],
+        env=env,
+        stdout=log,
+        stderr=log,
+        cwd=ROOT,
+    )
     server.url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 30
     while True:
@@ -108,8 +115,9 @@ def serve_study(template: dict[str, Any], tmp_path: Path, definition: Path, n: i
         except OSError:
             if proc.poll() is not None or time.monotonic() > deadline:
                 log.close()
-                raise RuntimeError("avlab serve did not start:\n"
-                                   + (tmp_path / "server.log").read_text()) from None
+                raise RuntimeError(
+                    "avlab serve did not start:\n" + (tmp_path / "server.log").read_text()
+                ) from None
             time.sleep(0.2)
     try:
         yield server
@@ -120,15 +128,17 @@ def serve_study(template: dict[str, Any], tmp_path: Path, definition: Path, n: i
 
 
 @pytest.fixture
-def live_server(database_template: dict[str, Any], tmp_path: Path, tutor_dir: Path
-                ) -> Iterator[LiveServer]:
+def live_server(
+    database_template: dict[str, Any], tmp_path: Path, tutor_dir: Path
+) -> Iterator[LiveServer]:
     """The tutor study with 3 participants on the current backend, served by waitress."""
     yield from serve_study(database_template, tmp_path, tutor_dir / "experiment.yaml", 3)
 
 
 @pytest.fixture
-def sqlite_live_server(sqlite_template: dict[str, Any], tmp_path: Path, tutor_dir: Path
-                       ) -> Iterator[LiveServer]:
+def sqlite_live_server(
+    sqlite_template: dict[str, Any], tmp_path: Path, tutor_dir: Path
+) -> Iterator[LiveServer]:
     """The tutor study served on SQLite only (for browser behaviour, not the database)."""
     yield from serve_study(sqlite_template, tmp_path, tutor_dir / "experiment.yaml", 3)
 

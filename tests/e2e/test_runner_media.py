@@ -51,17 +51,31 @@ blocks:
 def mini_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A two-trial study: a talking-head clip made by `avlab make-head-clip`, and a video."""
     folder = tmp_path_factory.mktemp("mini")
-    subprocess.run([sys.executable, "-m", "app", "make-head-clip", str(folder / "head"),
-                    "--text", "Bra!", "--emotion", "happy"], check=True, cwd=ROOT,
-                   capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "app",
+            "make-head-clip",
+            str(folder / "head"),
+            "--text",
+            "Bra!",
+            "--emotion",
+            "happy",
+        ],
+        check=True,
+        cwd=ROOT,
+        capture_output=True,
+    )
     (folder / "experiment.yaml").write_text(MINI, encoding="utf-8")
     make_placeholder_media(load_definition(MINI), folder, target_seconds=0.5)
     return folder
 
 
 @pytest.fixture
-def mini_server(sqlite_template: dict[str, Any], tmp_path: Path, mini_dir: Path
-                ) -> Iterator[LiveServer]:
+def mini_server(
+    sqlite_template: dict[str, Any], tmp_path: Path, mini_dir: Path
+) -> Iterator[LiveServer]:
     """The two-trial study served on SQLite."""
     yield from serve_study(sqlite_template, tmp_path, mini_dir / "experiment.yaml", 2)
 
@@ -80,10 +94,12 @@ def _answers(server: LiveServer) -> list[Any]:
 
     app = server.app()
     with app.app_context():
-        rows = db.session.execute(sa.select(Presentation.trial, Answer).join(Answer)
-                                  .order_by(Presentation.seq)).all()
-        answers = [(trial, a.response, a.played_to_end, a.onset_lag_ms, a.media_error)
-                   for trial, a in rows]
+        rows = db.session.execute(
+            sa.select(Presentation.trial, Answer).join(Answer).order_by(Presentation.seq)
+        ).all()
+        answers = [
+            (trial, a.response, a.played_to_end, a.onset_lag_ms, a.media_error) for trial, a in rows
+        ]
         events = db.session.scalars(sa.select(ClientEvent.kind)).all()
         db.session.remove()
         db.engine.dispose()
@@ -105,14 +121,16 @@ def test_talking_head_clip_plays_in_sync_and_is_logged(mini_server: LiveServer, 
     page.wait_for_selector("#time-left")
     page.wait_for_selector("#complete", timeout=20_000)
     answers, events = _answers(mini_server)
-    assert [a[:3] for a in answers] == [("talking_head", "happy", True),
-                                        ("video_card", "sad", True), ("timed", None, True)]
+    assert [a[:3] for a in answers] == [
+        ("talking_head", "happy", True),
+        ("video_card", "sad", True),
+        ("timed", None, True),
+    ]
     assert all(a[3] is not None and 0 <= a[3] < 2000 for a in answers)
     assert events == []
 
 
-def test_a_clip_that_cannot_load_is_retried_reported_and_shown(mini_server: LiveServer,
-                                                                page: Page):
+def test_a_clip_that_cannot_load_is_retried_reported_and_shown(mini_server: LiveServer, page: Page):
     requests: list[str] = []
 
     def refuse(route: Any) -> None:

@@ -134,11 +134,14 @@ def test_impossible_order_constraints_are_refused_at_import(app, owner, mini_dir
     text = MINIMAL.replace("blocks:", "factors:\n  f: {levels: [x, y]}\nblocks:")
     text = text.replace(
         "      - {id: t1, target: face}\n      - {id: t2, target: voice}\n",
-        "".join(f"      - {{id: t{i}, levels: {{f: {lv}}}, target: voice}}\n"
-                for i, lv in enumerate("xxxy")) + "    order: {max_run: {f: 1}}\n")
+        "".join(
+            f"      - {{id: t{i}, levels: {{f: {lv}}}, target: voice}}\n"
+            for i, lv in enumerate("xxxy")
+        )
+        + "    order: {max_run: {f: 1}}\n",
+    )
     (mini_dir / "experiment.yaml").write_text(text, encoding="utf-8")
     with pytest.raises(DefinitionError) as info:
-        import_experiment(db.session, mini_dir / "experiment.yaml", owner=owner,
-                          store=_store(app))
+        import_experiment(db.session, mini_dir / "experiment.yaml", owner=owner, store=_store(app))
     assert "max_run" in str(info.value) and "f" in str(info.value)
     assert db.session.scalar(sa.select(sa.func.count()).select_from(Experiment)) == 0
