@@ -24,7 +24,9 @@ matplotlib.use("Agg")
 
 ROOT = Path(__file__).resolve().parent.parent
 TUTOR_DEFINITION = ROOT / "examples" / "tutor" / "experiment.yaml"
-PG_SCHEMA = "avlab_test"
+# One schema per test run, so that two runs on one machine (a developer's and CI's) never
+# truncate each other's tables; it is dropped when the run ends.
+PG_SCHEMA = f"avlab_test_{os.getpid()}"
 
 
 def _backends() -> list[str]:
