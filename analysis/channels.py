@@ -256,16 +256,55 @@ def _following_row(
 
 
 def _fit_gee(formula: str, inc: pd.DataFrame, participant: str, family) -> tuple[object, str]:
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", ConvergenceWarning)
-        model = smf.gee(
-            formula,
-            groups=participant,
-            data=inc,
-            family=family,
-            cov_struct=sm.cov_struct.Exchangeable(),
+    """Fit a GEE; refuse (InsufficientDataError) a fit that the answers cannot support.
+
+    Convergence warnings are kept as a note. A failed fit, any other warning of the fit
+    (perfect separation, overflow, the square root of a negative variance) or a standard
+    error that is not finite means the estimates are not usable: with a few answers per
+    level this is what happens, so it is reported as not computed rather than printed.
+    """
+    n_clusters = inc[participant].nunique()
+    if inc[participant].value_counts().max() < 2:
+        raise InsufficientDataError(
+            f"each of the {n_clusters} participants has one answer here: the GEE's "
+            "within-participant correlation is undefined"
         )
-        result = model.fit(cov_type="bias_reduced")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            model = smf.gee(
+                formula,
+                groups=participant,
+                data=inc,
+                family=family,
+                cov_struct=sm.cov_struct.Exchangeable(),
+            )
+            result = model.fit(cov_type="bias_reduced")
+            # Standard errors are computed when first read: read them while warnings are
+            # still caught, so that a negative variance is seen here.
+            finite = bool(np.all(np.isfinite(result.bse)))
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise InsufficientDataError(
+                f"the GEE could not be fitted to these {len(inc)} answers of {n_clusters} "
+                f"participants ({str(exc).splitlines()[0]})"
+            ) from exc
+    for w in caught:
+        if issubclass(w.category, (DeprecationWarning, FutureWarning)):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    # Anything else the fit warns about (perfect separation, overflow, a negative variance)
+    # makes its estimates unusable; a convergence warning only qualifies them.
+    numeric = sorted(
+        {
+            str(w.message).splitlines()[0]
+            for w in caught
+            if not issubclass(w.category, (ConvergenceWarning, DeprecationWarning, FutureWarning))
+        }
+    )
+    if numeric or not finite:
+        raise InsufficientDataError(
+            f"the GEE is degenerate on these {len(inc)} answers of {n_clusters} participants "
+            f"({'; '.join(numeric) or 'standard errors not finite'})"
+        )
     notes = sorted(
         {
             str(w.message).splitlines()[0]
@@ -289,20 +328,26 @@ def gee_mean_score(inc: pd.DataFrame, *, participant: str = "participant") -> di
     -------
     dict
         ``D, D_t_low, D_t_high`` (Wald 95 % interval), ``D_boot_low``/``high`` NaN, ``p``,
-        ``method``.
+        ``method``; when the GEE cannot be fitted, D is the plain mean, the rest NaN and
+        ``method`` says why, starting with ``GEE not fitted:``.
     """
     data = inc[[participant, "score"]].rename(columns={participant: "cluster"})
+    unfitted = {
+        "D": float(data["score"].mean()),
+        "D_t_low": np.nan,
+        "D_t_high": np.nan,
+        "D_boot_low": np.nan,
+        "D_boot_high": np.nan,
+        "p": np.nan,
+    }
     if data["cluster"].nunique() < 2:
-        return {
-            "D": float(data["score"].mean()),
-            "D_t_low": np.nan,
-            "D_t_high": np.nan,
-            "D_boot_low": np.nan,
-            "D_boot_high": np.nan,
-            "p": np.nan,
-            "method": "GEE needs at least two participants",
-        }
-    result, note = _fit_gee("score ~ 1", data, "cluster", sm.families.Gaussian())
+        return unfitted | {"method": "GEE not fitted: it needs at least two participants"}
+    if data["score"].nunique() < 2:
+        return unfitted | {"method": "GEE not fitted: every answer has the same score"}
+    try:
+        result, note = _fit_gee("score ~ 1", data, "cluster", sm.families.Gaussian())
+    except InsufficientDataError as exc:
+        return unfitted | {"method": f"GEE not fitted: {exc}"}
     estimate, se = float(result.params.iloc[0]), float(result.bse.iloc[0])
     return {
         "D": estimate,
@@ -363,14 +408,9 @@ def following_gee(
             + ("follows" if data["follow_visual"].iloc[0] else "does not follow")
             + " the face: the logit has no finite estimate"
         )
-    try:
-        result, note = _fit_gee(
-            "follow_visual ~ " + " + ".join(terms), data, "cluster", sm.families.Binomial()
-        )
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise InsufficientDataError(
-            f"the GEE could not be fitted to these answers ({exc})"
-        ) from exc
+    result, note = _fit_gee(
+        "follow_visual ~ " + " + ".join(terms), data, "cluster", sm.families.Binomial()
+    )
     out = pd.DataFrame(
         {
             "term": result.params.index,

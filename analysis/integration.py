@@ -228,7 +228,9 @@ def fit_wtav(counts: np.ndarray, start: np.ndarray | None = None) -> Fit:
     def unpack(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         a = _softmax(theta[: n_a * n_r].reshape(n_a, n_r), axis=1)
         v = _softmax(theta[n_a * n_r : -1].reshape(n_v, n_r), axis=1)
-        return a, v, float(1 / (1 + np.exp(-theta[-1])))
+        # The logistic written with tanh: no overflow when the weight runs to 0 or 1, as
+        # it does on sparse counts.
+        return a, v, float(0.5 * (1 + np.tanh(0.5 * theta[-1])))
 
     def predict(theta: np.ndarray) -> np.ndarray:
         a, v, w = unpack(theta)

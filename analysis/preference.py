@@ -248,9 +248,19 @@ def listener_preference(
     DataFrame
         One row: ``listeners, mean_percent, above_half, below_half, ties, sign_statistic,
         p``; ties (exactly half) are dropped by the sign test.
+
+    Raises
+    ------
+    InsufficientDataError
+        When every listener is a tie.
     """
     _check(df, [participant, condition])
     share = df.assign(y=df[condition] == target).groupby(participant)["y"].mean()
+    if (share == 0.5).all():
+        raise InsufficientDataError(
+            f"every listener so far chose {target} in exactly half of their pairs: the sign "
+            "test has no untied listener"
+        )
     statistic, p = sign_test(share.to_numpy(), mu0=0.5)
     return pd.DataFrame(
         [

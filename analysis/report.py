@@ -679,6 +679,16 @@ def _following_section(
             "Intervals of D and the GEE row",
             "one participant so far: no between-participant variance",
         )
+    gee_row = None if following is None else following.loc[following["row"] == "GEE model"]
+    if n_people >= 2 and gee_row is not None and not gee_row.empty:
+        method = str(gee_row["method"].iloc[0])
+        if method.startswith("GEE not fitted: "):
+            writer.skip(
+                "columns",
+                "incongruent_following: GEE model row",
+                "The GEE row of the following table",
+                method.removeprefix("GEE not fitted: "),
+            )
     if following is not None and n_people <= 5:
         writer.text(
             None,

@@ -21,7 +21,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from analysis.errors import AnalysisInputError
+from analysis.errors import AnalysisInputError, InsufficientDataError
 from analysis.report import _Writer, analyze_export
 
 FAST = {"n_permutations": 99, "n_bootstrap": 99}
@@ -386,3 +386,64 @@ def test_a_library_warning_is_recorded_and_a_deprecation_passed_on(tmp_path):
     with pytest.warns(DeprecationWarning, match="new one"):
         writer.compute("test", "old", "Old", old_api)
     assert len(writer.warned) == 1
+
+
+# Degenerate inputs found by analysing random subsets of the tutor export (seeded), each of
+# which used to crash the report or leak a library warning.
+
+
+def test_wtav_weight_running_to_one_does_not_overflow():
+    from analysis.integration import model_table
+
+    # Two participants, 4 and 3 answers: in cross-validation the WTAV weight runs to 1.
+    by_participant = np.zeros((2, 4, 4, 4))
+    for p, cells in enumerate(
+        [[(0, 0, 1), (3, 0, 1), (3, 2, 0), (3, 3, 0)], [(0, 3, 1), (1, 0, 2), (1, 2, 2)]]
+    ):
+        for cell in cells:
+            by_participant[(p, *cell)] = 1
+    models = model_table(
+        by_participant.sum(axis=0), by_participant=by_participant, rng=np.random.default_rng(3)
+    )
+    assert np.isfinite(models["loglik"]).all() and np.isfinite(models["cv_loglik"]).all()
+
+
+def test_gee_on_separated_or_single_answer_clusters_is_not_computed():
+    from analysis.channels import following_gee, gee_mean_score
+
+    inc = pd.DataFrame(
+        {
+            "participant": ["p07", "p04", "p07", "p07", "p04"],
+            "situation": ["correct", "different", "correct", "different", "correct"],
+            "audio": ["neutral", "angry", "happy", "angry", "sad"],
+            "visual": ["sad", "happy", "sad", "sad", "happy"],
+            "follow_visual": [0, 1, 0, 0, 1],
+            "score": [0, 1, -1, -1, 1],
+        }
+    )
+    # p04 always follows the face and p07 never: the logit is perfectly separated.
+    with pytest.raises(InsufficientDataError, match="degenerate"):
+        following_gee(
+            inc, participant="participant", audio="audio", visual="visual", context="situation"
+        )
+    single = inc.drop_duplicates("participant")
+    row = gee_mean_score(single)
+    assert row["method"].startswith("GEE not fitted: each of the 2 participants has one answer")
+    assert row["D"] == pytest.approx(single["score"].mean()) and np.isnan(row["p"])
+
+
+def test_listeners_who_all_tie_are_not_tested():
+    from analysis.preference import listener_preference
+
+    pw = pd.DataFrame(
+        {"participant": ["a", "a", "b", "b"], "chosen_condition": ["bi", "uni", "uni", "bi"]}
+    )
+    with pytest.raises(InsufficientDataError, match="exactly half"):
+        listener_preference(pw, target="bi")
+
+
+def test_m_alternative_dprime_of_no_hits_is_minus_infinity():
+    from analysis.recognition import mafc_dprime
+
+    assert mafc_dprime(0.0, 2) == -np.inf and mafc_dprime(0.0, 4) == -np.inf
+    assert mafc_dprime(0.5, 2) == pytest.approx(0.0, abs=1e-6)
