@@ -17,17 +17,18 @@ from pathlib import Path
 import imageio_ffmpeg
 from ruamel.yaml import YAML
 
+from analysis.plots import KNOWN_EMOTIONS
 from app.definition import Definition, load_definition
 
-# Okabe-Ito colours, the same per emotion everywhere in avlab.
+# The analysis's colour-blind-safe colour per emotion, so a placeholder looks like its bars.
 LEVEL_COLOURS = {
-    "neutral": "0x999999",
-    "happy": "0xE69F00",
-    "sad": "0x0072B2",
-    "angry": "0xD55E00",
-    "surprise": "0xCC79A7",
-    "fear": "0x009E73",
-    "disgust": "0xF0E442",
+    level: "0x" + colour.lstrip("#")
+    for level, colour in {
+        **KNOWN_EMOTIONS,
+        "surprise": "#66CCEE",
+        "fear": "#228833",
+        "disgust": "#AA3377",
+    }.items()
 }
 LEVEL_TONES = {
     "neutral": 220,
