@@ -292,6 +292,11 @@ def agreement_table(pooled_counts: np.ndarray) -> pd.DataFrame:
         Columns ``measure, value, chance, note``: accuracy P, chance-corrected accuracy,
         Cohen's kappa, Rosenthal-Rubin pi and m-alternative d'.
 
+    Raises
+    ------
+    InsufficientDataError
+        Without answers, or with a single response label.
+
     Examples
     --------
     >>> agreement_table(np.array([[9, 1], [2, 8]])).loc[0, "value"]
@@ -302,6 +307,13 @@ def agreement_table(pooled_counts: np.ndarray) -> pd.DataFrame:
     total = c.sum()
     if total == 0:
         raise InsufficientDataError("agreement: no congruent answers")
+    if k < 2:
+        # Without a definition the labels are those in the answers: one label means no
+        # alternative, and every chance correction is 0/0.
+        raise InsufficientDataError(
+            "only one response label is known (the answers so far use one and no definition "
+            "lists the choices): agreement needs at least two alternatives"
+        )
     accuracy = np.trace(c) / total
     expected = float((c.sum(axis=1) * c.sum(axis=0)).sum() / total**2)
     kappa = (accuracy - expected) / (1 - expected) if expected < 1 else float("nan")

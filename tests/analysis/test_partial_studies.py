@@ -447,3 +447,11 @@ def test_m_alternative_dprime_of_no_hits_is_minus_infinity():
 
     assert mafc_dprime(0.0, 2) == -np.inf and mafc_dprime(0.0, 4) == -np.inf
     assert mafc_dprime(0.5, 2) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_agreement_with_a_single_known_label_is_not_computed():
+    from analysis.recognition import agreement_table
+
+    # An export without experiment.yaml whose answers so far are all one label.
+    with pytest.raises(InsufficientDataError, match="one response label"):
+        agreement_table(np.array([[5.0]]))
