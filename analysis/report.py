@@ -115,7 +115,8 @@ class _Writer:
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
                 continue
             message = f"{w.category.__name__}: {str(w.message).splitlines()[0]}"
-            if message not in messages:
+            # A warning on the way to "not computed" says nothing more about a result.
+            if result is not None and message not in messages:
                 messages.append(message)
         for message in messages:
             self.warned.append({"kind": kind, "name": name, "warning": message})
@@ -155,15 +156,10 @@ class _Writer:
         *,
         display: pd.DataFrame | None = None,
         show: bool = True,
-        header: list[str] | None = None,
     ) -> pd.DataFrame | None:
         """Write a table (computing it first when given a function); return it or None."""
         if callable(df):
             df = self.compute("table", name, caption, df)
-            if df is None:
-                if header is not None:
-                    self.table(name, pd.DataFrame(columns=header), caption, show=False)
-                return None
         if df is None:
             return None
         tables = self.out_dir / "tables"
