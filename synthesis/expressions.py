@@ -12,6 +12,10 @@ literature gives for that emotion (Ekman & Friesen's FACS prototypes):
 - fear AU1 + AU2 + AU4 + AU5 + AU20 (lip stretcher) + AU26;
 - disgust AU9 (nose wrinkler) + AU15 + AU16 (lower lip depressor).
 
+Action units are summed at intensity 1 unless ``AU_INTENSITY`` says otherwise: sad raises
+the inner brows strongly with only a slight brow lowerer, so its brows slant up towards the
+middle (net inner raise about 200 units, outer ends not raised) instead of frowning.
+
 Happy keeps its upper-lip raise small (``HAPPY_UPPER_LIP_RAISE``): a smile that lifts the upper
 lip shows the gums, which the paper's participants disliked.
 """
@@ -53,12 +57,12 @@ ACTION_UNITS: dict[int, dict[str, float]] = {
         **_both("raise_{}_o_eyebrow", -50.0),
     },
     5: {**_both("close_t_{}_eyelid", -200.0)},
-    6: {**_both("lift_{}_cheek", 180.0), **_both("close_b_{}_eyelid", 150.0)},
+    6: {**_both("lift_{}_cheek", 240.0), **_both("close_b_{}_eyelid", 180.0)},
     7: {**_both("close_b_{}_eyelid", 180.0), **_both("close_t_{}_eyelid", 60.0)},
     9: {"raise_nose": 300.0, **_both("raise_{}_i_eyebrow", -60.0), "lower_t_midlip": -40.0},
     12: {
-        **_both("raise_{}_cornerlip", 220.0),
-        **_both("stretch_{}_cornerlip", 120.0),
+        **_both("raise_{}_cornerlip", 300.0),
+        **_both("stretch_{}_cornerlip", 150.0),
         "lower_t_midlip": -HAPPY_UPPER_LIP_RAISE,
     },
     15: {**_both("raise_{}_cornerlip", -160.0)},
@@ -82,9 +86,15 @@ EMOTION_ACTION_UNITS: dict[str, tuple[int, ...]] = {
     "disgust": (9, 15, 16),
 }
 
+# FACS intensity of an action unit in an emotion's prototype, as a multiple of its
+# ACTION_UNITS offsets (1 where not listed). Sad raises the inner brows strongly (AU1) with only
+# a slight brow lowerer (AU4: a little squeeze, the outer ends not raised), so the brows slant
+# up towards the middle instead of frowning as in anger; its lip corners go well down (AU15).
+AU_INTENSITY: dict[str, dict[int, float]] = {"sad": {1: 1.4, 4: 0.35, 15: 1.25}}
+
 # Extra, emotion-specific touches that are not action units of the prototype but are typical:
 # droopy upper lids when sad.
-_EXTRA: dict[str, dict[str, float]] = {"sad": {**_both("close_t_{}_eyelid", 180.0)}}
+_EXTRA: dict[str, dict[str, float]] = {"sad": {**_both("close_t_{}_eyelid", 300.0)}}
 
 # How each emotion changes articulation: jaw amplitude, lip amplitude (spreading, rounding,
 # protrusion) and the speed of the dominance functions.
@@ -103,9 +113,10 @@ def expression_offsets(emotion: str) -> np.ndarray:
     """Return the constant expression of an emotion as FAP offsets in FAP_NAMES order."""
     _check(emotion)
     offsets = dict.fromkeys(FAP_NAMES, 0.0)
+    intensity = AU_INTENSITY.get(emotion, {})
     for unit in EMOTION_ACTION_UNITS[emotion]:
         for name, value in ACTION_UNITS[unit].items():
-            offsets[name] += value
+            offsets[name] += intensity.get(unit, 1.0) * value
     for name, value in _EXTRA.get(emotion, {}).items():
         offsets[name] += value
     return np.array([offsets[n] for n in FAP_NAMES])

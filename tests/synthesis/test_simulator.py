@@ -43,6 +43,21 @@ def test_expressions_read_as_their_emotions() -> None:
     assert not np.any(expression_offsets("neutral"))
 
 
+def test_happy_and_sad_are_strong_enough_to_read_at_a_glance() -> None:
+    """The perception test asks for these emotions: a clear smile, a clearly sad face."""
+    for side in ("l", "r"):
+        assert _offset("happy", f"raise_{side}_cornerlip") >= 250  # >= 11 px up on the head
+        assert _offset("happy", f"lift_{side}_cheek") >= 200  # AU6, the Duchenne cheeks
+        assert _offset("sad", f"raise_{side}_i_eyebrow") >= 180  # AU1 wins over AU4's lowering
+        assert _offset("sad", f"raise_{side}_o_eyebrow") <= 0  # outer brows not raised
+        assert 0 < _offset("sad", f"squeeze_{side}_eyebrow") < 100  # a slight squeeze only
+        assert _offset("sad", f"close_t_{side}_eyelid") >= 250  # drooping upper lids
+        assert _offset("sad", f"raise_{side}_cornerlip") <= -180  # AU15, corners down
+    # Sad's slant is not anger's frown: anger's inner brows go down and squeeze hard.
+    assert _offset("angry", "raise_l_i_eyebrow") < 0 < _offset("sad", "raise_l_i_eyebrow")
+    assert _offset("sad", "squeeze_l_eyebrow") < 0.5 * _offset("angry", "squeeze_l_eyebrow")
+
+
 def test_happy_keeps_the_upper_lip_low() -> None:
     """No gums: the smile's upper-lip raise stays small on every frame of happy speech."""
     rng = np.random.default_rng(3)
