@@ -155,7 +155,7 @@ def train_model_command(
     "report_file",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Also write the recovery figures as JSON here.",
+    help="Also write the recovery figures as a Markdown report here.",
 )
 def ship_models(out_dir: Path, sentences: int, report_file: Path | None) -> None:
     """Train the shipped models of all emotions on a fresh simulated corpus and check recovery."""
