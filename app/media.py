@@ -13,6 +13,7 @@ import shutil
 import subprocess
 import tempfile
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import imageio_ffmpeg
@@ -72,9 +73,20 @@ def _ffmpeg() -> str:
 
 
 def _probe(path: Path) -> str:
+    """Return ffmpeg's description of a file, run once per file version.
+
+    Recognising a file and reading its duration both need it; keying on the modification time
+    and size means a changed file is probed again.
+    """
+    stat = path.stat()
+    return _probe_file(str(path), stat.st_mtime_ns, stat.st_size)
+
+
+@lru_cache(maxsize=256)
+def _probe_file(path: str, mtime_ns: int, size: int) -> str:
     # ffmpeg without an output prints the stream list on stderr and exits 1: that is expected.
     result = subprocess.run(
-        [_ffmpeg(), "-hide_banner", "-i", str(path)], capture_output=True, text=True, check=False
+        [_ffmpeg(), "-hide_banner", "-i", path], capture_output=True, text=True, check=False
     )
     return result.stderr
 
@@ -184,8 +196,8 @@ _DESCRIPTIONS: dict[str, tuple[str, str, float | None]] = {}
 def _describe(digest: str, path: Path) -> tuple[str, str, float | None]:
     """Return (extension, MIME type, duration) of a file, probed once per content hash.
 
-    Probing runs ffmpeg twice; the same content always gives the same answer, so a process
-    that imports the same media again (re-imports, test suites) does not pay for it again.
+    The same content always gives the same answer, so a process that imports the same media
+    again from other paths (re-imports, test suites) does not run ffmpeg again.
     """
     if digest not in _DESCRIPTIONS:
         extension, mime = sniff(path)

@@ -53,7 +53,6 @@ def _block_doc(definition: Definition, block_id: str, participant: Participant) 
     if isinstance(block, ForcedChoiceBlock):
         order = (participant.choice_orders or {}).get(block.id) or [c.id for c in block.choices]
         by_id = {c.id: c for c in block.choices}
-        doc["prompt"] = block.prompt
         # In counterbalanced order the keys follow the screen position (key 1 = leftmost).
         keys = [c.key for c in block.choices]
         fixed = block.choice_order == "fixed"

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from app.services.answers import EVENT_KINDS
+
 ERROR = {"$ref": "#/components/schemas/Error"}
 
 
@@ -204,17 +206,7 @@ def openapi_document() -> dict[str, Any]:
                     "type": "object",
                     "required": ["kind"],
                     "properties": {
-                        "kind": {
-                            "enum": [
-                                "media_error",
-                                "media_retry",
-                                "autoplay_blocked",
-                                "visibility",
-                                "offline",
-                                "online",
-                                "resumed",
-                            ]
-                        },
+                        "kind": {"enum": list(EVENT_KINDS)},
                         "seq": {"type": ["integer", "null"]},
                         "detail": {"type": ["object", "null"]},
                     },

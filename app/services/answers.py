@@ -16,6 +16,7 @@ from app.errors import ApiError
 from app.kinds import AnswerInvalid, Context, kind_of
 from app.models import Answer, ClientEvent, Participant, Presentation, utcnow
 from app.services.definitions import definition_of
+from app.services.participants import progress
 
 KEY_PATTERN = re.compile(r"^[A-Za-z0-9_-]{8,64}$")
 MAX_RT_MS = 24 * 3600 * 1000
@@ -145,7 +146,7 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
         raise ApiError(
             409, "already_answered", f"trial number {seq} already has an answer (from another tab?)"
         ) from None
-    answered, total = _counts(session, participant)
+    answered, total = progress(session, participant)
     completed = answered >= total
     if completed:
         participant.status = "completed"
@@ -162,14 +163,8 @@ def _answer_by_key(session: Session, key: str) -> Answer | None:
 def _replay(session: Session, participant: Participant, answer: Answer) -> Recorded:
     if answer.presentation.participant_id != participant.id:
         raise ApiError(409, "key_reused", "this idempotency key belongs to another answer")
-    answered, total = _counts(session, participant)
+    answered, total = progress(session, participant)
     return Recorded(answer, False, participant.status == "completed", answered, total)
-
-
-def _counts(session: Session, participant: Participant) -> tuple[int, int]:
-    from app.services.participants import progress
-
-    return progress(session, participant)
 
 
 def _build_answer(
