@@ -50,6 +50,15 @@ class User(UserMixin, db.Model):
     username: Mapped[str] = mapped_column(sa.String(64), unique=True)
     password_hash: Mapped[str] = mapped_column(sa.String(256))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    # Manages accounts in the console; the first account and `create-user --admin` get it.
+    is_admin: Mapped[bool] = mapped_column(default=False)
+    # A disabled account cannot log in; its studies stay (an admin can re-enable it).
+    disabled: Mapped[bool] = mapped_column(default=False)
+    # Bumped at logout and password change: a session cookie carrying an older value is refused,
+    # so sessions are invalidated on the server and not only by the browser dropping its cookie.
+    session_version: Mapped[int] = mapped_column(default=0)
+    failed_logins: Mapped[int] = mapped_column(default=0)  # since the last successful login
+    locked_until: Mapped[datetime | None] = mapped_column(UTCDateTime)
 
     experiments: Mapped[list[Experiment]] = relationship(back_populates="owner")
 
@@ -219,3 +228,22 @@ class ClientEvent(db.Model):
     kind: Mapped[str] = mapped_column(sa.String(32))
     detail: Mapped[dict[str, Any] | None] = mapped_column(sa.JSON)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class AuditEntry(db.Model):
+    """Who did what, when: logins, and every console or CLI action that changes a study.
+
+    ``actor_name`` is kept beside ``actor_id`` so the log still reads after an account is gone;
+    ``actor_id`` is empty for the command line (which acts as the instance's administrator) and
+    for failed logins of unknown names. ``experiment_slug`` likewise outlives a deleted study.
+    """
+
+    __tablename__ = "audit_entry"
+    id: Mapped[int] = mapped_column(primary_key=True)
+    at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, index=True)
+    actor_id: Mapped[int | None] = mapped_column(sa.ForeignKey("user.id", ondelete="SET NULL"))
+    actor_name: Mapped[str] = mapped_column(sa.String(64))
+    action: Mapped[str] = mapped_column(sa.String(64))
+    experiment_slug: Mapped[str | None] = mapped_column(sa.String(63), index=True)
+    detail: Mapped[dict[str, Any] | None] = mapped_column(sa.JSON)
+    ip: Mapped[str | None] = mapped_column(sa.String(64))

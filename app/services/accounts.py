@@ -18,15 +18,21 @@ class AccountError(ValueError):
     """A refused account operation; the message says why."""
 
 
-def create_user(session: Session, username: str, password: str) -> User:
-    """Create an experimenter account with a hashed password."""
+def create_user(session: Session, username: str, password: str, *, admin: bool = False) -> User:
+    """Create an experimenter account with a hashed password.
+
+    The first account of an instance is always its administrator.
+    """
     if not USERNAME_PATTERN.match(username):
         raise AccountError("a user name is 2 to 64 letters, digits, '_', '.', '@' or '-'")
     if len(password) < MIN_PASSWORD:
         raise AccountError(f"the password must have at least {MIN_PASSWORD} characters")
     if session.scalar(sa.select(User).where(User.username == username)) is not None:
         raise AccountError(f"the user {username!r} exists already")
-    user = User(username=username, password_hash=generate_password_hash(password))
+    first = session.scalar(sa.select(sa.func.count()).select_from(User)) == 0
+    user = User(
+        username=username, password_hash=generate_password_hash(password), is_admin=admin or first
+    )
     session.add(user)
     session.commit()
     return user

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from alembic.autogenerate import compare_metadata
+from alembic.config import Config
 from alembic.migration import MigrationContext
+from alembic.script import ScriptDirectory
 
 from app.extensions import db
 
@@ -38,5 +42,8 @@ def test_healthz_reports_the_database(client):
     assert response.status_code == 200
     body = response.get_json()
     assert body["status"] == "ok" and body["database"] == "ok"
-    assert body["schema_revision"] == "0001"
+    migrations = Path(__file__).resolve().parents[2] / "migrations"
+    config = Config(str(migrations / "alembic.ini"))
+    config.set_main_option("script_location", str(migrations))
+    assert body["schema_revision"] == ScriptDirectory.from_config(config).get_current_head()
     assert body["dialect"] in ("sqlite", "postgresql")
