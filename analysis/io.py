@@ -10,25 +10,13 @@ import pandas as pd
 
 from analysis.definition import choice_labels, factor_levels, load_definition, pairwise_spec
 from analysis.errors import AnalysisInputError
-
-ANSWER_COLUMNS = (
-    "experiment",
-    "participant",
-    "block",
-    "kind",
-    "trial",
-    "position",
-    "response",
-    "rt_ms",
-    "replays",
-    "presented_at",
-    "answered_at",
+from avlab_core.export_contract import (
+    ANSWER_COLUMNS,
+    ANSWER_KINDS,
+    COMPLETED_STATUSES,
+    NUMERIC_COLUMNS,
+    PAIRWISE_COLUMNS,
 )
-PLAYBACK_COLUMNS = ("onset_lag_ms", "played_to_end", "stalls", "autoplay_blocked", "excluded")
-PAIRWISE_COLUMNS = ("pair", "first", "chosen", "chosen_condition")
-KINDS = ("forced_choice", "pairwise", "question")
-NUMERIC_COLUMNS = ("position", "rt_ms", "replays", "onset_lag_ms", "stalls")
-COMPLETED_STATUSES = frozenset({"completed", "complete", "finished", "done"})
 
 
 @dataclass(frozen=True)
@@ -116,10 +104,11 @@ def validate_answers(raw: pd.DataFrame, definition: dict[str, Any] | None) -> pd
     if raw.empty:
         raise AnalysisInputError("answers.csv has no answers: the study is empty")
     df = raw.copy()
-    unknown_kinds = sorted(set(df["kind"].unique()) - set(KINDS))
+    unknown_kinds = sorted(set(df["kind"].unique()) - set(ANSWER_KINDS))
     if unknown_kinds:
         raise AnalysisInputError(
-            f"answers.csv: unknown kind(s) {unknown_kinds} in column 'kind' (expected {KINDS})"
+            f"answers.csv: unknown kind(s) {unknown_kinds} in column 'kind' "
+            f"(expected {ANSWER_KINDS})"
         )
     empty_participant = df["participant"] == ""
     if empty_participant.any():

@@ -15,8 +15,8 @@ from analysis.definition import (
     pairwise_spec,
     questions,
 )
-from analysis.io import ANSWER_COLUMNS, PAIRWISE_COLUMNS, PLAYBACK_COLUMNS
 from analysis.roles import resolve_roles
+from avlab_core.export_contract import ANSWER_COLUMNS, PAIRWISE_COLUMNS, PLAYBACK_COLUMNS
 
 START = np.datetime64("2026-03-02T09:00:00", "ms")
 

@@ -17,10 +17,10 @@ from flask import Flask, current_app
 from flask.cli import FlaskGroup, with_appcontext
 
 from app import ROOT, create_app
-from app.definition import DefinitionError
 from app.extensions import db
 from app.media import MediaStore
 from app.models import Experiment, User
+from avlab_core.definition import DefinitionError
 
 DEMO_DEFINITION = ROOT / "examples" / "tutor" / "experiment.yaml"
 
@@ -261,11 +261,11 @@ def serve_app(app: Flask, host: str, port: int, threads: int = 8) -> None:
 @click.option("--no-serve", is_flag=True, help="Set everything up, print the links, exit.")
 def demo(host: str, port: int, participants: int, placeholders: bool, no_serve: bool) -> None:
     """Fresh demo database, the tutor study imported with its media, links printed, served."""
-    from app.definition import load_definition
     from app.demo import make_placeholder_media, with_placeholder_media
     from app.services.accounts import create_user as make_user
     from app.services.experiments import import_experiment as do_import
     from app.services.participants import create_participants, create_recruitment_link
+    from avlab_core.definition import load_definition
 
     probe = create_app()
     demo_dir = Path(probe.instance_path) / "demo"

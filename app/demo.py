@@ -18,7 +18,7 @@ import imageio_ffmpeg
 from ruamel.yaml import YAML
 
 from analysis.plots import KNOWN_EMOTIONS
-from app.definition import Definition, load_definition
+from avlab_core.definition import Definition, load_definition
 
 # The analysis's colour-blind-safe colour per emotion, so a placeholder looks like its bars.
 LEVEL_COLOURS = {

@@ -20,27 +20,23 @@ from typing import Any
 import sqlalchemy as sa
 from sqlalchemy.orm import Session
 
-from analysis.io import ANSWER_COLUMNS, PAIRWISE_COLUMNS, PLAYBACK_COLUMNS
-from app.definition import Definition, ExclusionRule, Trial
-from app.kinds import Context, kind_of
 from app.models import Answer, Experiment, Participant, Presentation
 from app.services.definitions import definition_of
+from avlab_core import export_contract
+from avlab_core.definition import Definition, ExclusionRule, Trial
+from avlab_core.kinds import Context, kind_of
 
 EXPORT_FORMAT = "avlab-export/1"
-# The column names of the contract are defined once, by the reader of the files (analysis is
-# pure and importable from here; it must not import the app).
-LEADING_COLUMNS = ANSWER_COLUMNS
-PARTICIPANT_TAIL = ("started_at", "completed_at", "status", "list")
 
 
 def answer_columns(definition: Definition) -> list[str]:
     """Return the header of answers.csv for this definition, in the contract's order."""
-    return [*LEADING_COLUMNS, *definition.factor_names, *PLAYBACK_COLUMNS, *PAIRWISE_COLUMNS]
+    return export_contract.answer_columns(definition.factor_names)
 
 
 def participant_columns(definition: Definition) -> list[str]:
     """Return the header of participants.csv."""
-    return ["participant", *(q.id for q in definition.spec.demographics), *PARTICIPANT_TAIL]
+    return export_contract.participant_columns([q.id for q in definition.spec.demographics])
 
 
 def iso(value: datetime | None) -> str:
@@ -106,7 +102,7 @@ def answer_row(
         "" if a.stalls is None else str(a.stalls),
         _flag(a.autoplay_blocked),
         excluded_by(rules, a),
-        *(fields.get(c, "") for c in PAIRWISE_COLUMNS),
+        *(fields.get(c, "") for c in export_contract.PAIRWISE_COLUMNS),
     ]
 
 

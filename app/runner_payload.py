@@ -13,7 +13,9 @@ from typing import Any
 import sqlalchemy as sa
 from sqlalchemy.orm import Session
 
-from app.definition import (
+from app.models import Answer, ClipRecord, MediaFile, Participant, Presentation
+from app.services.definitions import definition_of
+from avlab_core.definition import (
     Definition,
     ForcedChoiceBlock,
     PairwiseBlock,
@@ -21,8 +23,6 @@ from app.definition import (
     QuestionnaireBlock,
     Trial,
 )
-from app.models import Answer, ClipRecord, MediaFile, Participant, Presentation
-from app.services.definitions import definition_of
 
 MediaUrl = Callable[[MediaFile], str]
 

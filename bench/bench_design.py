@@ -17,8 +17,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from app.definition import Definition, load_definition  # noqa: E402
-from app.design import build_plan, max_run_length  # noqa: E402
+from avlab_core.definition import Definition, load_definition  # noqa: E402
+from avlab_core.design import build_plan, max_run_length  # noqa: E402
 
 TUTOR_MAX_RUN = "max_run: {audio: 3, visual: 3}"
 

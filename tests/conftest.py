@@ -164,8 +164,8 @@ def tutor_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     The blocks, trials and randomisation are the shipped definition's; only ``media`` is
     replaced, so that a browser run of all 54 items takes about a minute, not ten.
     """
-    from app.definition import load_definition
     from app.demo import make_placeholder_media, with_placeholder_media
+    from avlab_core.definition import load_definition
 
     folder = tmp_path_factory.mktemp("tutor")
     text = with_placeholder_media(TUTOR_DEFINITION.read_text(encoding="utf-8"))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from app.services.answers import EVENT_KINDS
+from avlab_core.export_contract import EVENT_KINDS
 
 ERROR = {"$ref": "#/components/schemas/Error"}
 

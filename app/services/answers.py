@@ -13,22 +13,14 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app.errors import ApiError
-from app.kinds import AnswerInvalid, Context, kind_of
 from app.models import Answer, ClientEvent, Participant, Presentation, utcnow
 from app.services.definitions import definition_of
 from app.services.participants import progress
+from avlab_core.export_contract import EVENT_KINDS
+from avlab_core.kinds import AnswerInvalid, Context, kind_of
 
 KEY_PATTERN = re.compile(r"^[A-Za-z0-9_-]{8,64}$")
 MAX_RT_MS = 24 * 3600 * 1000
-EVENT_KINDS = (
-    "media_error",
-    "media_retry",
-    "autoplay_blocked",
-    "visibility",
-    "offline",
-    "online",
-    "resumed",
-)
 
 
 @dataclass(frozen=True)

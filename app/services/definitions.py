@@ -5,8 +5,8 @@ from __future__ import annotations
 import hashlib
 from functools import lru_cache
 
-from app.definition import Definition, load_definition
 from app.models import Experiment
+from avlab_core.definition import Definition, load_definition
 
 
 @lru_cache(maxsize=64)

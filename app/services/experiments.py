@@ -9,10 +9,10 @@ from pathlib import Path
 import sqlalchemy as sa
 from sqlalchemy.orm import Session
 
-from app.definition import Clip, Definition, DefinitionError, Issue, load_definition
 from app.media import MediaError, MediaStore, StoredFile, mux
 from app.models import ClipRecord, Experiment, MediaFile, Participant, User, utcnow
 from app.services.definitions import text_sha256
+from avlab_core.definition import Clip, Definition, DefinitionError, Issue, load_definition
 
 
 class ImportRefused(ValueError):
@@ -88,7 +88,7 @@ def check_plannable(definition: Definition) -> None:
 
     Without this, an infeasible ``max_run`` would first show when a participant starts.
     """
-    from app.design import PlanError, build_plan
+    from avlab_core.design import PlanError, build_plan
 
     for list_id in definition.list_ids():
         try:

@@ -11,11 +11,11 @@ import sqlalchemy as sa
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from app.design import build_plan, choose_list, new_seed
 from app.errors import ApiError
-from app.kinds import AnswerInvalid, normalise_question_answer
 from app.models import Answer, Experiment, Participant, Presentation, RecruitmentLink, utcnow
 from app.services.definitions import definition_of
+from avlab_core.design import build_plan, choose_list, new_seed
+from avlab_core.kinds import AnswerInvalid, normalise_question_answer
 
 TOKEN_BYTES = 24  # 192 bits from the OS's CSPRNG: guessing a link is hopeless
 T = TypeVar("T")

@@ -283,11 +283,11 @@ def test_two_participants_without_preference_answers(app, tutor, participants, t
 
 
 def test_study_without_a_pairwise_block(app, owner, participants, tmp_path):
-    from app.definition import load_definition
     from app.demo import make_placeholder_media
     from app.extensions import db
     from app.media import MediaStore
     from app.services.experiments import import_experiment
+    from avlab_core.definition import load_definition
 
     folder = tmp_path / "mini"
     folder.mkdir()

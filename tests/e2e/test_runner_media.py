@@ -12,8 +12,8 @@ import pytest
 import sqlalchemy as sa
 from playwright.sync_api import Page
 
-from app.definition import load_definition
 from app.demo import make_placeholder_media
+from avlab_core.definition import load_definition
 from tests.conftest import ROOT
 from tests.e2e.conftest import LiveServer, screenshot, serve_study
 

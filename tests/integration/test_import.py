@@ -10,12 +10,12 @@ import imageio_ffmpeg
 import pytest
 import sqlalchemy as sa
 
-from app.definition import DefinitionError
 from app.extensions import db
 from app.media import MediaStore
 from app.models import ClipRecord, Experiment, MediaFile
 from app.services.accounts import create_user
 from app.services.experiments import ImportRefused, import_experiment
+from avlab_core.definition import DefinitionError
 
 MINIMAL = """\
 slug: mini

@@ -6,11 +6,11 @@ import re
 
 import sqlalchemy as sa
 
-from app.design import build_plan
 from app.extensions import db
 from app.models import Participant, Presentation
 from app.services.definitions import definition_of
 from app.services.participants import create_recruitment_link
+from avlab_core.design import build_plan
 
 
 def _csrf(html: str) -> str:

@@ -1,5 +1,5 @@
-"""Tests of app.definition: the tutor study loads and expands; every kind of mistake is refused
-with a message that names the field and the line, and all problems are reported at once."""
+"""Tests of avlab_core.definition: the tutor study loads and expands; every kind of mistake is
+refused with a message that names the field and the line, and all problems are reported at once."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app.definition import (
+from avlab_core.definition import (
     DEFAULT_DEMOGRAPHICS,
     Definition,
     DefinitionError,

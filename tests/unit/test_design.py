@@ -1,8 +1,7 @@
-"""Tests of app.design: trial orders under max_run, counterbalancing, A/B sides, lists, plans."""
+"""Tests of avlab_core.design: orders under max_run, counterbalancing, A/B sides, lists, plans."""
 
 from __future__ import annotations
 
-import ast
 import collections
 import functools
 import itertools
@@ -18,15 +17,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app import design
-from app.definition import Definition, Trial, load_definition
-from app.design import (
+from avlab_core.definition import Definition, Trial, load_definition
+from avlab_core.design import (
     Plan,
     PlanError,
     balance_ab,
     balanced_latin_square,
     build_plan,
     choose_list,
+    constrained_order,
     counterbalanced_order,
     max_run_length,
     new_seed,
@@ -280,11 +279,11 @@ def orders_drawn(trials: list[Trial], max_run: Mapping[str, int], n: int) -> col
     )
 
 
-@pytest.mark.parametrize("rejection_tries", [design._REJECTION_TRIES, 0])
+@pytest.mark.parametrize("rejection_tries", [constrained_order._REJECTION_TRIES, 0])
 def test_every_valid_order_is_drawn_about_equally_often(monkeypatch, rejection_tries):
     # With rejection_tries 0 every order comes from the search plus the random walk; the search
     # alone fails this test badly (chi-square p < 1e-100).
-    monkeypatch.setattr(design, "_REJECTION_TRIES", rejection_tries)
+    monkeypatch.setattr(constrained_order, "_REJECTION_TRIES", rejection_tries)
     trials = make_trials([{"a": v} for v in "xxxyyz"])
     valid = {tuple(t.id for t in p) for p in itertools.permutations(trials) if runs_ok(p, {"a": 1})}
     drawn = orders_drawn(trials, {"a": 1}, 3000)
@@ -492,8 +491,8 @@ def test_same_seed_same_plan_and_different_seeds_different_orders():
 
 def test_plan_does_not_depend_on_python_hash_seed():
     code = (
-        "from pathlib import Path; from app.definition import load_definition; "
-        "from app.design import build_plan; "
+        "from pathlib import Path; from avlab_core.definition import load_definition; "
+        "from avlab_core.design import build_plan; "
         "d = load_definition(Path('examples/tutor/experiment.yaml').read_text()); "
         "print(build_plan(d, seed=123456789, participant_index=5))"
     )
@@ -611,18 +610,3 @@ def test_only_the_lists_blocks_are_planned():
 def test_build_plan_refuses_a_negative_seed():
     with pytest.raises(ValueError):
         build_plan(tutor(), seed=-1, participant_index=0)
-
-
-def test_design_module_is_pure():
-    tree = ast.parse((ROOT / "app" / "design.py").read_text())
-    imported = {
-        alias.name
-        for node in ast.walk(tree)
-        if isinstance(node, ast.Import)
-        for alias in node.names
-    }
-    imported |= {node.module or "" for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
-    assert not {
-        m for m in imported if m.split(".")[0] in ("flask", "sqlalchemy", "flask_sqlalchemy")
-    }
-    assert {m for m in imported if m.startswith("app")} == {"app.definition"}

@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from app import i18n
-from app.definition import LANGUAGES
+from avlab_core.definition import LANGUAGES
 
 ROOT = Path(__file__).resolve().parents[2]
 CATALOGUES = sorted(i18n.CATALOGUE_DIR.glob("*.json"))

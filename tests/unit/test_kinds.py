@@ -1,4 +1,4 @@
-"""Tests of app.kinds: which answers each trial kind accepts, what it stores and exports, and
+"""Tests of avlab_core.kinds: which answers each trial kind accepts, what it stores and exports, and
 that simulated answers are always accepted."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app.definition import (
+from avlab_core.definition import (
     Definition,
     Option,
     Question,
@@ -20,7 +20,13 @@ from app.definition import (
     Trial,
     load_definition,
 )
-from app.kinds import MAX_TEXT_ANSWER, AnswerInvalid, Context, kind_of, normalise_question_answer
+from avlab_core.kinds import (
+    MAX_TEXT_ANSWER,
+    AnswerInvalid,
+    Context,
+    kind_of,
+    normalise_question_answer,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 TUTOR = load_definition((ROOT / "examples" / "tutor" / "experiment.yaml").read_text("utf-8"))

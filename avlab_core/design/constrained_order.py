@@ -1,9 +1,4 @@
-"""Randomisation: one participant's plan (block order, trial orders, A/B sides, choice order).
-
-Pure: no Flask, no database. The plan is drawn on the server from a stored seed before trial 1
-and can be recomputed from that seed: every random draw comes from a generator derived from
-``np.random.SeedSequence(seed)`` and the block's position in the definition, and nothing
-depends on Python's ``hash()``, set order or the clock.
+"""Trial order within a block under ``max_run`` constraints.
 
 Trial order within a block: practice trials first, in definition order; the other trials are
 shuffled, optionally under ``max_run`` constraints (no more than N consecutive trials with the
@@ -13,24 +8,17 @@ search with backtracking (``_RunSearch``) constructs a valid order and a random 
 orders (``_Runs.mix``) removes most of the search's bias. It returns an order only if it meets
 every constraint, and raises ``PlanError`` only when the constraints are infeasible (or, for
 pathological designs, when a fixed step budget is spent, which the message says).
-
-Counterbalancing across participants (block order, choice order) uses the rows of a balanced
-Latin square (Williams design), row ``participant_index % rows``; A/B sides of pairwise trials
-alternate with the participant index and across pairs.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-import secrets
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from types import MappingProxyType
 
 import numpy as np
 
-from app.definition import Definition, ForcedChoiceBlock, PairwiseBlock, QuestionnaireBlock, Trial
+from avlab_core.definition import Trial
 
 # Search steps (node expansions) allowed in all, before looking for conflicts among fewer
 # factors, per such subset, and in all. A step count, not a clock, so that the same seed always
@@ -48,126 +36,8 @@ _REJECTION_TRIES = 32
 _MIX_STEPS_PER_TRIAL = 50
 
 
-@dataclass(frozen=True)
-class PlanItem:
-    """One item a participant is shown: a trial, a pair or a question."""
-
-    block: str  # block id
-    trial: str  # trial id (pair id for pairwise, question id for questions)
-    position: int  # 0-based among the block's non-practice items; practice items count from 0
-    practice: bool
-    first: str | None = None  # pairwise only: the stimulus id shown first ("A", on the left)
-
-
-@dataclass(frozen=True)
-class Plan:
-    """Everything random about one participant's session, drawn before trial 1."""
-
-    seed: int
-    list_id: str
-    participant_index: int
-    block_order: tuple[str, ...]
-    choice_orders: Mapping[str, tuple[str, ...]]  # forced-choice block id -> on-screen order
-    items: tuple[PlanItem, ...]  # every item in presentation order across blocks
-
-
 class PlanError(ValueError):
     """The definition's randomisation constraints cannot be met (names block and factor)."""
-
-
-# --- the plan ----------------------------------------------------------------------------------
-
-
-def build_plan(
-    defn: Definition, *, seed: int, participant_index: int, list_id: str = "main"
-) -> Plan:
-    """Draw one participant's plan; the same arguments always give the same plan.
-
-    :param defn: the validated definition.
-    :param seed: the participant's stored seed (non-negative, e.g. from ``new_seed()``).
-    :param participant_index: the participant's 0-based enrolment index within the list; it
-        selects the counterbalancing rows and the A/B sides.
-    :param list_id: the participant's list (``main`` when the definition declares none).
-    :raises PlanError: when a block's ``max_run`` constraints cannot be met.
-    :raises KeyError: when the list does not exist.
-    """
-    if seed < 0:
-        raise ValueError(f"the seed must be non-negative, not {seed}")
-    block_order = _block_order(defn, defn.blocks_of_list(list_id), participant_index)
-    definition_position = {block.id: b for b, block in enumerate(defn.spec.blocks)}
-    choice_orders: dict[str, tuple[str, ...]] = {}
-    items: list[PlanItem] = []
-    for block_id in block_order:
-        block = defn.block(block_id)
-        trials = defn.trials[block_id]
-        if isinstance(block, QuestionnaireBlock):
-            items.extend(PlanItem(block_id, t.id, i, practice=False) for i, t in enumerate(trials))
-            continue
-        rng = _block_rng(seed, definition_position[block_id])
-        ordered = order_block(trials, rng, shuffle=block.order.shuffle, max_run=block.order.max_run)
-        first: Mapping[str, str] = {}
-        if isinstance(block, PairwiseBlock):
-            first = _first_stimuli(block, participant_index)
-        elif isinstance(block, ForcedChoiceBlock):
-            choice_orders[block_id] = _choice_order(block, participant_index)
-        items.extend(_numbered(ordered, first))
-    return Plan(
-        seed=seed,
-        list_id=list_id,
-        participant_index=participant_index,
-        block_order=block_order,
-        choice_orders=MappingProxyType(choice_orders),
-        items=tuple(items),
-    )
-
-
-def _block_rng(seed: int, block_position: int) -> np.random.Generator:
-    # Same stream as SeedSequence(seed).spawn(n)[block_position], for any n: a block's order
-    # does not change when blocks are added after it or when the block order is counterbalanced.
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(block_position,)))
-
-
-def _block_order(
-    defn: Definition, list_blocks: Sequence[str], participant_index: int
-) -> tuple[str, ...]:
-    if defn.spec.block_order == "fixed":
-        return tuple(list_blocks)
-    # Questionnaire blocks keep their slots (an exit questionnaire stays last); the others
-    # are permuted among the remaining slots.
-    movable = [b for b in list_blocks if not isinstance(defn.block(b), QuestionnaireBlock)]
-    permuted = iter(counterbalanced_order(movable, participant_index))
-    return tuple(next(permuted) if b in movable else b for b in list_blocks)
-
-
-def _first_stimuli(block: PairwiseBlock, participant_index: int) -> dict[str, str]:
-    stimuli = {pair.id: (pair.stimuli[0].id, pair.stimuli[1].id) for pair in block.pairs}
-    if block.ab_order == "fixed":
-        return {pair_id: sides[0] for pair_id, sides in stimuli.items()}
-    return balance_ab([pair.id for pair in block.pairs], stimuli, participant_index)
-
-
-def _choice_order(block: ForcedChoiceBlock, participant_index: int) -> tuple[str, ...]:
-    ids = [choice.id for choice in block.choices]
-    if block.choice_order == "fixed":
-        return tuple(ids)
-    return counterbalanced_order(ids, participant_index)
-
-
-def _numbered(ordered: Sequence[Trial], first: Mapping[str, str]) -> list[PlanItem]:
-    counters = {True: 0, False: 0}  # practice and test items are numbered separately
-    items = []
-    for trial in ordered:
-        items.append(
-            PlanItem(
-                block=trial.block,
-                trial=trial.id,
-                position=counters[trial.practice],
-                practice=trial.practice,
-                first=first.get(trial.id),
-            )
-        )
-        counters[trial.practice] += 1
-    return items
 
 
 # --- trial order within a block ----------------------------------------------------------------
@@ -593,70 +463,3 @@ def _luby(i: int) -> int:
         if i == (1 << k) - 1:
             return 1 << (k - 1)
         i -= (1 << (k - 1)) - 1
-
-
-# --- counterbalancing and A/B sides ------------------------------------------------------------
-
-
-def balance_ab(
-    pair_ids: Sequence[str], stimuli: Mapping[str, tuple[str, str]], participant_index: int
-) -> dict[str, str]:
-    """Return pair id -> the stimulus shown first, balanced across participants and pairs.
-
-    Pair ``j`` (in definition order) shows stimulus ``(participant_index + j) % 2`` first: over
-    any 2k consecutive participants each stimulus is first k times, and within one participant
-    the first side alternates from pair to pair.
-    """
-    return {
-        pair_id: stimuli[pair_id][(participant_index + j) % 2] for j, pair_id in enumerate(pair_ids)
-    }
-
-
-def balanced_latin_square(n: int) -> list[list[int]]:
-    """Return the rows of a Williams design over items ``0..n-1``.
-
-    Every row is a permutation and every item takes every position equally often. For even
-    ``n`` there are ``n`` rows and each item immediately precedes each other item exactly once;
-    for odd ``n`` the ``n`` rows are followed by their reverses (``2n`` rows), each ordered
-    neighbour pair then occurring exactly twice.
-    """
-    if n < 1:
-        raise ValueError(f"a Latin square needs at least one item, not {n}")
-    # First row 0, 1, n-1, 2, n-2, ...: its successive differences are all distinct mod n
-    # (for even n), so the cyclic shifts give each ordered pair as neighbours once.
-    first = [0]
-    low, high = 1, n - 1
-    while len(first) < n:
-        first.append(low)
-        low += 1
-        if len(first) < n:
-            first.append(high)
-            high -= 1
-    rows = [[(item + shift) % n for item in first] for shift in range(n)]
-    if n % 2:
-        rows += [row[::-1] for row in rows]
-    return rows
-
-
-def counterbalanced_order(items: Sequence[str], participant_index: int) -> tuple[str, ...]:
-    """Return ``items`` in the order of balanced-Latin-square row ``participant_index % rows``."""
-    if not items:
-        return ()
-    rows = balanced_latin_square(len(items))
-    return tuple(items[i] for i in rows[participant_index % len(rows)])
-
-
-def choose_list(list_ids: Sequence[str], load: Mapping[str, int]) -> str:
-    """Return the list with the fewest participants (completed plus recently started).
-
-    Ties go to the list that comes first in ``list_ids`` (definition order); a list missing
-    from ``load`` counts as 0.
-    """
-    if not list_ids:
-        raise ValueError("there is no list to choose from")
-    return min(enumerate(list_ids), key=lambda item: (load.get(item[1], 0), item[0]))[1]
-
-
-def new_seed() -> int:
-    """Return a fresh 63-bit seed (fits a signed 64-bit column) from the OS's secure source."""
-    return secrets.randbits(63)

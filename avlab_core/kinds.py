@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from app.definition import (
+from avlab_core.definition import (
     ForcedChoiceBlock,
     PairwiseBlock,
     Question,

@@ -1,0 +1,73 @@
+"""Experiment definitions: YAML text -> a validated, fully expanded, immutable ``Definition``.
+
+Pure: no Flask, no database, no pandas. One module per step:
+
+- ``schema``: the definition as written (pydantic models, ``extra="forbid"``, so a misspelt key
+  is an error, not a silent default);
+- ``loading``: YAML with line marks -> schema -> expansion -> checks; every problem becomes an
+  ``Issue`` naming the field by its path and its line, and all are reported at once;
+- ``expansion``: ``{factor}`` templates in ``media`` entries (``for_each``) and in factorial
+  trials, built in the order the factors and their levels are declared;
+- ``checks``: cross-references (clips named by trials, factors named by templates and
+  constraints, repeated ids);
+- ``model``: the expanded ``Definition`` (clips, trials) that the rest of avlab uses.
+"""
+
+from avlab_core.definition.errors import DefinitionError, Issue
+from avlab_core.definition.loading import load_definition
+from avlab_core.definition.model import Clip, Definition, Trial
+from avlab_core.definition.schema import (
+    DEFAULT_DEMOGRAPHICS,
+    ID_PATTERN,
+    LANGUAGES,
+    SLUG_PATTERN,
+    AnswerRules,
+    Choice,
+    ClipSpec,
+    Completion,
+    DefinitionSpec,
+    ExclusionRule,
+    Factor,
+    FactorialSpec,
+    ForcedChoiceBlock,
+    Option,
+    Order,
+    Pair,
+    PairwiseBlock,
+    ParticipantList,
+    Question,
+    QuestionnaireBlock,
+    Stimulus,
+    TrialSpec,
+)
+
+__all__ = [
+    "DEFAULT_DEMOGRAPHICS",
+    "ID_PATTERN",
+    "LANGUAGES",
+    "SLUG_PATTERN",
+    "AnswerRules",
+    "Choice",
+    "Clip",
+    "ClipSpec",
+    "Completion",
+    "Definition",
+    "DefinitionError",
+    "DefinitionSpec",
+    "ExclusionRule",
+    "Factor",
+    "FactorialSpec",
+    "ForcedChoiceBlock",
+    "Issue",
+    "Option",
+    "Order",
+    "Pair",
+    "PairwiseBlock",
+    "ParticipantList",
+    "Question",
+    "QuestionnaireBlock",
+    "Stimulus",
+    "Trial",
+    "TrialSpec",
+    "load_definition",
+]

@@ -1,0 +1,109 @@
+"""The expanded definition that the rest of avlab uses: clips, trials and the spec as written."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from avlab_core.definition.schema import (
+    DefinitionSpec,
+    ForcedChoiceBlock,
+    PairwiseBlock,
+    Question,
+    QuestionnaireBlock,
+    Stimulus,
+)
+
+# --- the expanded definition that the rest of avlab uses ---------------------------------
+
+
+@dataclass(frozen=True)
+class Clip:
+    """A clip of the library, templates resolved: the files, relative to the definition."""
+
+    id: str
+    video: str | None = None
+    audio: str | None = None
+    track: str | None = None
+
+    @property
+    def clip_type(self) -> str:
+        """Return ``video``, ``audio``, ``muxed`` (video + audio to mux) or ``head``."""
+        if self.track:
+            return "head"
+        if self.video and self.audio:
+            return "muxed"
+        return "video" if self.video else "audio"
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One trial of a block as every participant may see it (order aside).
+
+    For a forced-choice trial ``context`` and ``target`` name clips; for a pairwise trial
+    ``stimuli`` holds the two sides; for a question ``question`` holds the item.
+    """
+
+    id: str
+    block: str
+    kind: str
+    practice: bool = False
+    levels: Mapping[str, str] = field(default_factory=dict)
+    context: tuple[str, ...] = ()
+    target: str | None = None
+    stimuli: tuple[Stimulus, ...] = ()
+    question: Question | None = None
+
+
+@dataclass(frozen=True)
+class Definition:
+    """A validated definition: the spec as written plus its expanded clips and trials."""
+
+    spec: DefinitionSpec
+    clips: Mapping[str, Clip]
+    trials: Mapping[str, tuple[Trial, ...]]  # block id -> trials in definition order
+    source: str  # the YAML text, kept verbatim for the export and for re-import
+
+    @property
+    def slug(self) -> str:
+        """Return the experiment's slug."""
+        return self.spec.slug
+
+    @property
+    def factor_names(self) -> tuple[str, ...]:
+        """Return the declared factors in declaration order (the export's factor columns)."""
+        return tuple(self.spec.factors)
+
+    def block(self, block_id: str) -> ForcedChoiceBlock | PairwiseBlock | QuestionnaireBlock:
+        """Return the block with this id (KeyError if there is none)."""
+        for block in self.spec.blocks:
+            if block.id == block_id:
+                return block
+        raise KeyError(block_id)
+
+    def trial(self, block_id: str, trial_id: str) -> Trial:
+        """Return one trial of a block (KeyError if there is none)."""
+        for trial in self.trials[block_id]:
+            if trial.id == trial_id:
+                return trial
+        raise KeyError(f"{block_id}/{trial_id}")
+
+    def list_ids(self) -> tuple[str, ...]:
+        """Return the participant lists (one list ``main`` when the definition declares none)."""
+        return tuple(lst.id for lst in self.spec.lists) or ("main",)
+
+    def blocks_of_list(self, list_id: str) -> tuple[str, ...]:
+        """Return the block ids a participant of this list runs, in definition order."""
+        all_blocks = tuple(b.id for b in self.spec.blocks)
+        for lst in self.spec.lists:
+            if lst.id == list_id:
+                return tuple(b for b in all_blocks if b in lst.blocks) if lst.blocks else all_blocks
+        if list_id == "main" and not self.spec.lists:
+            return all_blocks
+        raise KeyError(list_id)
+
+    def clips_of(self, trial: Trial) -> tuple[str, ...]:
+        """Return every clip id a trial plays, in playing order."""
+        if trial.stimuli:
+            return tuple(c for s in trial.stimuli for c in (*s.context, s.target))
+        return (*trial.context, trial.target) if trial.target else ()

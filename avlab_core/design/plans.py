@@ -1,0 +1,144 @@
+"""Pure: no Flask, no database. The plan is drawn on the server from a stored seed before trial 1
+and can be recomputed from that seed: every random draw comes from a generator derived from
+``np.random.SeedSequence(seed)`` and the block's position in the definition, and nothing
+depends on Python's ``hash()``, set order or the clock.
+
+The trial order within a block comes from ``constrained_order``; counterbalancing across
+participants from ``counterbalancing``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+
+from avlab_core.definition import (
+    Definition,
+    ForcedChoiceBlock,
+    PairwiseBlock,
+    QuestionnaireBlock,
+    Trial,
+)
+from avlab_core.design.constrained_order import order_block
+from avlab_core.design.counterbalancing import balance_ab, counterbalanced_order
+
+
+@dataclass(frozen=True)
+class PlanItem:
+    """One item a participant is shown: a trial, a pair or a question."""
+
+    block: str  # block id
+    trial: str  # trial id (pair id for pairwise, question id for questions)
+    position: int  # 0-based among the block's non-practice items; practice items count from 0
+    practice: bool
+    first: str | None = None  # pairwise only: the stimulus id shown first ("A", on the left)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Everything random about one participant's session, drawn before trial 1."""
+
+    seed: int
+    list_id: str
+    participant_index: int
+    block_order: tuple[str, ...]
+    choice_orders: Mapping[str, tuple[str, ...]]  # forced-choice block id -> on-screen order
+    items: tuple[PlanItem, ...]  # every item in presentation order across blocks
+
+
+# --- the plan ----------------------------------------------------------------------------------
+
+
+def build_plan(
+    defn: Definition, *, seed: int, participant_index: int, list_id: str = "main"
+) -> Plan:
+    """Draw one participant's plan; the same arguments always give the same plan.
+
+    :param defn: the validated definition.
+    :param seed: the participant's stored seed (non-negative, e.g. from ``new_seed()``).
+    :param participant_index: the participant's 0-based enrolment index within the list; it
+        selects the counterbalancing rows and the A/B sides.
+    :param list_id: the participant's list (``main`` when the definition declares none).
+    :raises PlanError: when a block's ``max_run`` constraints cannot be met.
+    :raises KeyError: when the list does not exist.
+    """
+    if seed < 0:
+        raise ValueError(f"the seed must be non-negative, not {seed}")
+    block_order = _block_order(defn, defn.blocks_of_list(list_id), participant_index)
+    definition_position = {block.id: b for b, block in enumerate(defn.spec.blocks)}
+    choice_orders: dict[str, tuple[str, ...]] = {}
+    items: list[PlanItem] = []
+    for block_id in block_order:
+        block = defn.block(block_id)
+        trials = defn.trials[block_id]
+        if isinstance(block, QuestionnaireBlock):
+            items.extend(PlanItem(block_id, t.id, i, practice=False) for i, t in enumerate(trials))
+            continue
+        rng = _block_rng(seed, definition_position[block_id])
+        ordered = order_block(trials, rng, shuffle=block.order.shuffle, max_run=block.order.max_run)
+        first: Mapping[str, str] = {}
+        if isinstance(block, PairwiseBlock):
+            first = _first_stimuli(block, participant_index)
+        elif isinstance(block, ForcedChoiceBlock):
+            choice_orders[block_id] = _choice_order(block, participant_index)
+        items.extend(_numbered(ordered, first))
+    return Plan(
+        seed=seed,
+        list_id=list_id,
+        participant_index=participant_index,
+        block_order=block_order,
+        choice_orders=MappingProxyType(choice_orders),
+        items=tuple(items),
+    )
+
+
+def _block_rng(seed: int, block_position: int) -> np.random.Generator:
+    # Same stream as SeedSequence(seed).spawn(n)[block_position], for any n: a block's order
+    # does not change when blocks are added after it or when the block order is counterbalanced.
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(block_position,)))
+
+
+def _block_order(
+    defn: Definition, list_blocks: Sequence[str], participant_index: int
+) -> tuple[str, ...]:
+    if defn.spec.block_order == "fixed":
+        return tuple(list_blocks)
+    # Questionnaire blocks keep their slots (an exit questionnaire stays last); the others
+    # are permuted among the remaining slots.
+    movable = [b for b in list_blocks if not isinstance(defn.block(b), QuestionnaireBlock)]
+    permuted = iter(counterbalanced_order(movable, participant_index))
+    return tuple(next(permuted) if b in movable else b for b in list_blocks)
+
+
+def _first_stimuli(block: PairwiseBlock, participant_index: int) -> dict[str, str]:
+    stimuli = {pair.id: (pair.stimuli[0].id, pair.stimuli[1].id) for pair in block.pairs}
+    if block.ab_order == "fixed":
+        return {pair_id: sides[0] for pair_id, sides in stimuli.items()}
+    return balance_ab([pair.id for pair in block.pairs], stimuli, participant_index)
+
+
+def _choice_order(block: ForcedChoiceBlock, participant_index: int) -> tuple[str, ...]:
+    ids = [choice.id for choice in block.choices]
+    if block.choice_order == "fixed":
+        return tuple(ids)
+    return counterbalanced_order(ids, participant_index)
+
+
+def _numbered(ordered: Sequence[Trial], first: Mapping[str, str]) -> list[PlanItem]:
+    counters = {True: 0, False: 0}  # practice and test items are numbered separately
+    items = []
+    for trial in ordered:
+        items.append(
+            PlanItem(
+                block=trial.block,
+                trial=trial.id,
+                position=counters[trial.practice],
+                practice=trial.practice,
+                first=first.get(trial.id),
+            )
+        )
+        counters[trial.practice] += 1
+    return items
