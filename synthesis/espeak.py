@@ -5,16 +5,22 @@ synthesis callback collects the audio buffers and the events, whose ``audio_posi
 gives each phoneme's start. A phone ends where the next one starts; the last ends at the end of
 the audio, so the alignment always covers the whole signal.
 
-eSpeak NG keeps one global state per process, so calls are serialised by a lock, and the
-library is loaded on the first call, not at import.
+eSpeak NG keeps state across calls in one process: the same text synthesised a second time
+comes out up to ~10 ms shorter or longer, with different samples. The first synthesis in a
+fresh process is always the same, so every synthesis runs in a short-lived child process
+(``python -m synthesis.espeak``, about 0.1 s) and its result is memoised per input: the same
+text, voice and prosody give byte-identical audio and alignment, in any order and in any run.
 """
 
 from __future__ import annotations
 
 import ctypes
-import threading
+import functools
+import json
+import subprocess
+import sys
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -32,6 +38,8 @@ _POS_CHARACTER = 1
 _CHARS_UTF8 = 1
 _PHONEMES = 0x100  # text inside [[ ]] is eSpeak phoneme code (used for mispronunciations)
 _PARAM_RATE, _PARAM_VOLUME, _PARAM_PITCH, _PARAM_RANGE, _PARAM_WORDGAP = 1, 2, 3, 4, 7
+
+_RANDOM_SEED = 20260611
 
 # Stress and syllable marks that eSpeak prefixes to vowel mnemonics ("'u:", ",I"); the phone's
 # identity, which the viseme table keys on, is the rest.
@@ -169,6 +177,9 @@ class _Engine:
             (_PARAM_WORDGAP, prosody.word_gap),
         ):
             self.lib.espeak_SetParameter(parameter, value, 0)
+        # Voices with breath noise (the female variants) draw from eSpeak's own generator.
+        if hasattr(self.lib, "espeak_ng_SetRandSeed"):
+            self.lib.espeak_ng_SetRandSeed(ctypes.c_long(_RANDOM_SEED))
         self.chunks, self.events = [], []
         encoded = text.encode("utf-8") + b"\0"
         status = self.lib.espeak_Synth(
@@ -181,8 +192,50 @@ class _Engine:
         return samples.astype(np.int16, copy=False), self.events
 
 
-_engine: _Engine | None = None
-_lock = threading.Lock()
+class _SynthesisRefused(Exception):
+    """The child process refused the input (unknown voice): re-raised as ValueError."""
+
+
+def _child_main() -> int:
+    """Synthesise the JSON request on stdin; write a JSON header line and the PCM to stdout."""
+    request = json.loads(sys.stdin.buffer.read())
+    try:
+        engine = _Engine()
+        samples, events = engine.synthesise(
+            request["text"], request["voice"], Prosody(**request["prosody"])
+        )
+    except ValueError as error:
+        sys.stdout.buffer.write(json.dumps({"refused": str(error)}).encode() + b"\n")
+        return 0
+    header = {"sample_rate": engine.sample_rate, "events": events, "n": len(samples)}
+    sys.stdout.buffer.write(json.dumps(header).encode() + b"\n")
+    sys.stdout.buffer.write(np.ascontiguousarray(samples, dtype="<i2").tobytes())
+    return 0
+
+
+@functools.lru_cache(maxsize=256)
+def _synthesise_fresh(
+    text: str, voice: str, prosody: Prosody
+) -> tuple[bytes, int, tuple[tuple[float, str], ...]]:
+    """Run one synthesis in a fresh child process (see the module docstring for why)."""
+    request = {"text": text, "voice": voice, "prosody": asdict(prosody)}
+    result = subprocess.run(
+        [sys.executable, "-m", "synthesis.espeak"],
+        input=json.dumps(request).encode(),
+        capture_output=True,
+        check=False,
+    )
+    if result.returncode != 0:
+        message = result.stderr.decode("utf-8", "replace").strip().splitlines()
+        raise RuntimeError(f"eSpeak NG child process failed: {message[-1] if message else '?'}")
+    header_line, _, pcm = result.stdout.partition(b"\n")
+    header = json.loads(header_line)
+    if "refused" in header:
+        raise _SynthesisRefused(header["refused"])
+    if len(pcm) != 2 * header["n"]:
+        raise RuntimeError("eSpeak NG child process returned truncated audio")
+    events = tuple((float(t), str(name)) for t, name in header["events"])
+    return pcm, int(header["sample_rate"]), events
 
 
 def speak(
@@ -198,16 +251,15 @@ def speak(
     ("f3" for a female voice); ``prosody`` defaults to eSpeak's own settings. Text inside
     ``[[ ]]`` is read as eSpeak phoneme code, e.g. "[[l'INkY:p,IN]]" for a wrong hard k.
     """
-    global _engine
     if not text.strip():
         raise ValueError("nothing to speak: the text is empty")
     name = f"{voice}+{variant}" if variant else voice
     settings = prosody or Prosody()
-    with _lock:
-        if _engine is None:
-            _engine = _Engine()
-        samples, events = _engine.synthesise(text, name, settings)
-        sample_rate = _engine.sample_rate
+    try:
+        pcm, sample_rate, events = _synthesise_fresh(text, name, settings)
+    except _SynthesisRefused as error:
+        raise ValueError(str(error)) from None
+    samples = np.frombuffer(pcm, dtype="<i2").astype(np.int16)
     if len(samples) == 0:
         raise RuntimeError(f"eSpeak NG produced no audio for {text!r}")
     duration = len(samples) / sample_rate
@@ -219,3 +271,7 @@ def speak(
         voice=name,
         prosody=settings,
     )
+
+
+if __name__ == "__main__":
+    sys.exit(_child_main())

@@ -16,10 +16,12 @@ from __future__ import annotations
 import shutil
 import zlib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 from synthesis.espeak import Utterance, speak
+from synthesis.manifest import write_manifest
 from synthesis.prosody import prosody_for
 from synthesis.render import encode_audio
 from synthesis.tracks import speech_track, write_track
@@ -101,7 +103,9 @@ def generate_tutor(
     The learner's clips are ``<id>.m4a``; the tutor's are ``<id>.track.json`` + ``<id>.m4a``;
     ``tutor_media.yaml`` is the ``media:`` section pointing at them (paths relative to it).
     Each (text, voice emotion) is synthesised once and shared by the four faces made for it.
-    ``progress(done, total, clip_id)`` is called after each clip.
+    ``progress(done, total, clip_id)`` is called after each clip. ``manifest.json`` records
+    every file's SHA-256 and the settings (texts, voices, prosody, seeds, frame rate): the same
+    settings give the same bytes, so two runs give identical manifests.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -127,7 +131,7 @@ def generate_tutor(
                 emotion=clip.visual,
                 duration=utterance.duration,
                 fps=fps,
-                seed=zlib.crc32(clip.clip_id.encode()),
+                seed=clip_seed(clip),
             )
             track_path = write_track(tracks, out / f"{clip.clip_id}.track.json")
             written.append(track_path)
@@ -136,7 +140,33 @@ def generate_tutor(
         if progress:
             progress(done, len(clips), clip.clip_id)
     written.append(write_media_yaml(media, out / "tutor_media.yaml"))
+    written.append(write_manifest(out, written, _settings(clips, fps=fps)))
     return written
+
+
+def clip_seed(clip: Clip) -> int:
+    """Return the seed of a clip's face motion (blinks...): a checksum of its id, stable."""
+    return zlib.crc32(clip.clip_id.encode())
+
+
+def _settings(clips: list[Clip], *, fps: float) -> dict[str, Any]:
+    """Return what made the clips, for the manifest: voices, prosody, texts, seeds."""
+    return {
+        "fps": fps,
+        "tutor_voice": TUTOR_VOICE,
+        "learner_variant": LEARNER_VARIANT,
+        "prosody": {emotion: asdict(prosody_for(emotion)) for emotion in EMOTIONS},
+        "clips": {
+            clip.clip_id: {
+                "speaker": clip.speaker,
+                "text": clip.text,
+                "voice_emotion": clip.audio,
+                "face_emotion": clip.visual,
+                "seed": clip_seed(clip) if clip.visual else None,
+            }
+            for clip in clips
+        },
+    }
 
 
 def write_media_yaml(media: dict[str, dict[str, str]], path: Path) -> Path:

@@ -102,3 +102,15 @@ def test_errors_name_what_is_wrong() -> None:
         Prosody(rate=20)
     with pytest.raises(ValueError, match="no prosody for emotion 'bored'"):
         prosody_for("bored")
+
+
+def test_the_same_input_gives_the_same_audio_and_alignment_whatever_came_before() -> None:
+    import synthesis.espeak
+
+    first = speak(SENTENCE, prosody=prosody_for("angry"))
+    for text in ("Hej då!", "Ja, precis!", SENTENCE):
+        synthesis.espeak._synthesise_fresh.cache_clear()  # a real synthesis each time
+        speak(text, prosody=prosody_for("happy"))
+        again = speak(SENTENCE, prosody=prosody_for("angry"))
+        assert again.samples.tobytes() == first.samples.tobytes()
+        assert again.phones == first.phones

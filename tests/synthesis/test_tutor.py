@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import json
 from pathlib import Path
 
 import numpy as np
@@ -121,3 +122,33 @@ def test_every_phone_of_every_line_has_a_viseme() -> None:
     for text in {clip.text for clip in tutor_clips()}:
         for phone in speak(text).phones:
             viseme_of(phone.symbol)  # raises ValueError naming an unknown symbol
+
+
+def test_two_runs_of_generate_tutor_give_identical_manifests(
+    generated: tuple, tmp_path: Path
+) -> None:
+    from click.testing import CliRunner
+
+    import synthesis.espeak
+    from synthesis.cli_tutor import generate_tutor as generate_tutor_command
+    from synthesis.manifest import verify_manifest
+
+    out, written, _ = generated
+    assert out / "manifest.json" in written
+    manifest = json.loads((out / "manifest.json").read_text())
+    on_disk = {p.name for p in out.iterdir()} - {"manifest.json"}
+    assert {entry["path"] for entry in manifest["files"]} == on_disk
+    assert manifest["settings"]["clips"]["tutor_correct_sad_happy"]["voice_emotion"] == "sad"
+    # A second run from scratch: no memoised synthesis, eSpeak's state disturbed first.
+    synthesis.espeak._synthesise_fresh.cache_clear()
+    speak("Något helt annat först.")
+    result = CliRunner().invoke(generate_tutor_command, [str(tmp_path / "again")])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "again" / "manifest.json").read_bytes() == (
+        out / "manifest.json"
+    ).read_bytes()
+    assert verify_manifest(tmp_path / "again") == []
+    (tmp_path / "again" / "learner_correct.m4a").write_bytes(b"changed")
+    assert verify_manifest(tmp_path / "again") == [
+        "learner_correct.m4a: SHA-256 differs from the manifest"
+    ]
