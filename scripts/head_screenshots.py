@@ -1,14 +1,18 @@
 """Redraw static/head/screenshots/: the tutor's "Ja, precis!" line in four emotions.
 
-Each emotion speaks with its own voice (eSpeak prosody) and face (shipped model + blinks, as
-``synthesis.tutor`` makes the clips); ``rest`` is drawn at 0 s, ``vowel`` at the centre of the
-first long open vowel (the /ɑː/ of "Ja"), ``closure`` at the centre of the /p/ of "precis".
-Frames are rasterised from the serialised SVG (``HeadPage.frame_png``), 400 x 480.
+Each emotion speaks with its own voice (eSpeak prosody and voice quality) and face, made as
+``synthesis.tutor`` makes the clips (``utterance_track``: acoustic timing, living face).
+Poses: ``rest`` at 0.25 s (the expression's onset ramp is over), ``vowel`` at the centre of
+the /ɑː/ of "Ja", ``closure`` in the middle of the acoustic closure of the /p/ of "precis",
+``half`` the vowel pose again at 50 % intensity. Frames are rasterised from the serialised SVG
+(``HeadPage.frame_png``), 400 x 480.
 
     .venv/bin/python scripts/head_screenshots.py [OUT_DIR] [--sheet SHEET.png]
+        [--sentence SENTENCE.png]
 
-``--sheet`` also writes all twelve pictures side by side (rows: emotions; columns: rest,
-vowel, closure) for comparing them at a glance.
+``--sheet`` writes the sixteen pictures side by side (rows: emotions; columns: the poses);
+``--sentence`` a contact sheet of the happy line every 0.2 s (half size), with the time
+under each frame.
 """
 
 from __future__ import annotations
@@ -19,60 +23,86 @@ import zlib
 from pathlib import Path
 
 from synthesis.espeak import speak
+from synthesis.face import FaceSettings
 from synthesis.prosody import prosody_for
 from synthesis.render import HEAD_SIZE, head_page
-from synthesis.tracks import speech_track, track_to_dict
+from synthesis.tracks import SpeechFace, utterance_track
 from synthesis.tutor import TUTOR_VOICE
 from synthesis.visemes import viseme_of
 
 TEXT = "Ja, precis! Nu sa du Linköping helt rätt."
 EMOTIONS = ("neutral", "happy", "sad", "angry")
-POSES = ("rest", "vowel", "closure")
+POSES = ("rest", "vowel", "closure", "half")
 OUT = Path(__file__).resolve().parents[1] / "static" / "head" / "screenshots"
 
 
-def pose_times(phones: list) -> dict[str, float]:
-    """Return the time of each pose: 0 s, the first /ɑː/ centre, the first /p/ centre."""
-    vowel = next(p for p in phones if viseme_of(p.symbol) == "aa")
-    closure = next(p for p in phones if p.symbol == "p")
-    return {"rest": 0.0, "vowel": vowel.centre, "closure": closure.centre}
+def pose_times(face: SpeechFace) -> dict[str, float]:
+    """Return the time of each pose (see the module docstring)."""
+    vowel = next(p for p in face.aligned if viseme_of(p.symbol) == "aa")
+    closure = next(c for c in face.constrictions if c.symbol == "p")
+    return {
+        "rest": 0.25,
+        "vowel": vowel.centre,
+        "closure": (closure.onset + closure.release) / 2,
+        "half": vowel.centre,
+    }
+
+
+def _faces(emotion: str) -> tuple[SpeechFace, SpeechFace]:
+    utterance = speak(TEXT, voice=TUTOR_VOICE, prosody=prosody_for(emotion))
+    seed = zlib.crc32(f"tutor_correct_{emotion}_{emotion}".encode())
+    full = utterance_track(utterance, emotion=emotion, seed=seed)
+    half = utterance_track(utterance, emotion=emotion, seed=seed, face=FaceSettings(intensity=0.5))
+    return full, half
+
+
+def _sheet(pictures: list[list[bytes]], path: Path, *, scale: float = 1.0) -> None:
+    from PIL import Image
+
+    width, height = (int(round(d * scale)) for d in HEAD_SIZE)
+    rows, columns = len(pictures), max(len(r) for r in pictures)
+    sheet = Image.new("RGB", (width * columns, height * rows), "white")
+    for row, line in enumerate(pictures):
+        for column, png in enumerate(line):
+            image = Image.open(io.BytesIO(png)).convert("RGB").resize((width, height))
+            sheet.paste(image, (column * width, row * height))
+    sheet.save(path)
+    print(f"sheet {path}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", nargs="?", type=Path, default=OUT)
     parser.add_argument("--sheet", type=Path, default=None)
+    parser.add_argument("--sentence", type=Path, default=None)
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    pictures: dict[tuple[str, str], bytes] = {}
+    rows: list[list[bytes]] = []
     with head_page() as head:
         for emotion in EMOTIONS:
-            utterance = speak(TEXT, voice=TUTOR_VOICE, prosody=prosody_for(emotion))
-            clip_id = f"tutor_correct_{emotion}_{emotion}"
-            tracks = speech_track(
-                utterance.phones,
-                emotion=emotion,
-                duration=utterance.duration,
-                seed=zlib.crc32(clip_id.encode()),
-            )
-            head.load(track_to_dict(tracks))
-            for pose, seconds in pose_times(utterance.phones).items():
+            full, half = _faces(emotion)
+            row = []
+            for pose, seconds in pose_times(full).items():
+                head.load((half if pose == "half" else full).document())
                 head.draw_at(seconds)
                 png = head.frame_png(*HEAD_SIZE)
                 (args.out / f"{emotion}_{pose}.png").write_bytes(png)
-                pictures[emotion, pose] = png
+                row.append(png)
                 print(f"{emotion}_{pose}.png at {seconds:.3f} s")
+            rows.append(row)
+            if emotion == "happy" and args.sentence is not None:
+                head.load(full.document())
+                frames = []
+                t = 0.0
+                while t < full.tracks.duration:
+                    head.draw_at(t)
+                    frames.append(head.frame_png(*HEAD_SIZE))
+                    t += 0.2
+                _sheet(
+                    [frames[i : i + 8] for i in range(0, len(frames), 8)], args.sentence, scale=0.5
+                )
     if args.sheet is not None:
-        from PIL import Image
-
-        width, height = HEAD_SIZE
-        sheet = Image.new("RGB", (width * len(POSES), height * len(EMOTIONS)), "white")
-        for row, emotion in enumerate(EMOTIONS):
-            for column, pose in enumerate(POSES):
-                image = Image.open(io.BytesIO(pictures[emotion, pose]))
-                sheet.paste(image.convert("RGB"), (column * width, row * height))
-        sheet.save(args.sheet)
-        print(f"sheet {args.sheet}")
+        _sheet(rows, args.sheet)
 
 
 if __name__ == "__main__":

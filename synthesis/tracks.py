@@ -9,23 +9,48 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from synthesis.acoustics import Constriction, align_to_acoustics, find_constrictions
 from synthesis.espeak import Utterance
+from synthesis.face import (
+    FaceSettings,
+    animate,
+    blend_expression,
+    blink_onsets,
+    blink_profile,
+    expression_weight,
+    pitch_accents,
+    speech_end,
+)
+from synthesis.face import add_blinks as _add_blinks
 from synthesis.fap import FapTracks
+from synthesis.lipsync import enforce_closures
 from synthesis.phones import Phone
 from synthesis.render import decode_audio
 
+__all__ = [
+    "SpeechFace",
+    "add_blinks",
+    "blink_profile",
+    "blink_times",
+    "load_recording",
+    "read_alignment",
+    "read_track",
+    "read_track_document",
+    "speech_track",
+    "track_from_dict",
+    "track_to_dict",
+    "utterance_track",
+    "write_track",
+]
+
 TRACK_FORMAT = "avlab-fap-track"
 TRACK_VERSION = 1
-
-# Upper-lid FAPs driven by blinks, and the value at which MPEG-4 says the lid is shut.
-_UPPER_LIDS = ("close_t_l_eyelid", "close_t_r_eyelid")
-_LOWER_LIDS = ("close_b_l_eyelid", "close_b_r_eyelid")
-_LID_SHUT = 1024.0
 
 
 def track_to_dict(tracks: FapTracks) -> dict[str, Any]:
@@ -56,11 +81,23 @@ def track_from_dict(data: dict[str, Any]) -> FapTracks:
     return FapTracks(fps=fps, names=names, values=values, emotion=str(data["emotion"]))
 
 
-def write_track(tracks: FapTracks, path: str | Path) -> Path:
-    """Write a track as ``avlab-fap-track`` JSON and return the path."""
+def write_track(tracks: FapTracks | SpeechFace, path: str | Path) -> Path:
+    """Write a track as ``avlab-fap-track`` JSON and return the path.
+
+    A ``SpeechFace`` also stores its alignment, acoustic landmarks, face settings and
+    listening pose (optional members that readers of version 1 ignore).
+    """
     path = Path(path)
-    path.write_text(json.dumps(track_to_dict(tracks), separators=(",", ":")), encoding="utf-8")
+    data = tracks.document() if isinstance(tracks, SpeechFace) else track_to_dict(tracks)
+    path.write_text(json.dumps(data, separators=(",", ":")), encoding="utf-8")
     return path
+
+
+def read_track_document(path: str | Path) -> dict[str, Any]:
+    """Read an ``avlab-fap-track`` JSON file as its JSON object (checked)."""
+    data = json.loads(Path(path).read_text(encoding="utf-8"))
+    track_from_dict(data)
+    return data
 
 
 def read_track(path: str | Path) -> FapTracks:
@@ -68,47 +105,14 @@ def read_track(path: str | Path) -> FapTracks:
     return track_from_dict(json.loads(Path(path).read_text(encoding="utf-8")))
 
 
-def blink_times(duration: float, *, seed: int) -> np.ndarray:
-    """Draw blink onsets for a clip: first within 0.3-1.2 s, then every 2.5-5 s."""
-    rng = np.random.default_rng(seed)
-    onsets = []
-    t = rng.uniform(0.3, 1.2)
-    while t < duration - 0.25:
-        onsets.append(t)
-        t += rng.uniform(2.5, 5.0)
-    return np.asarray(onsets)
+def blink_times(duration: float, *, seed: int, boundaries: Sequence[float] = ()) -> np.ndarray:
+    """Draw blink onsets: at phrase ``boundaries`` mostly, else every 2-6 s (seeded)."""
+    return blink_onsets(duration, boundaries, seed=seed)
 
 
-def blink_profile(times: np.ndarray, onsets: Sequence[float]) -> np.ndarray:
-    """Return lid closure 0..1 over ``times``: shut in 70 ms, held 30 ms, open in 130 ms."""
-    closure = np.zeros_like(times, dtype=float)
-    for onset in onsets:
-        dt = times - onset
-        closing = np.clip(dt / 0.07, 0.0, 1.0)
-        opening = np.clip(1.0 - (dt - 0.10) / 0.13, 0.0, 1.0)
-        shape = np.where(dt < 0.10, closing, opening) * (dt >= 0)
-        closure = np.maximum(closure, shape)
-    return closure
-
-
-def add_blinks(tracks: FapTracks, *, seed: int = 0) -> FapTracks:
-    """Return the track with blinks on both upper lids (and a slight lift of the lower ones).
-
-    The blink closes each lid from wherever the emotion holds it, so a frowning or sleepy lid
-    still shuts fully at the blink's peak. Tracks without eyelid FAPs come back unchanged.
-    """
-    names = list(tracks.names)
-    if not all(name in names for name in _UPPER_LIDS):
-        return tracks
-    closure = blink_profile(tracks.times, blink_times(tracks.duration, seed=seed))
-    values = np.array(tracks.values, dtype=float)
-    for name in _UPPER_LIDS:
-        column = names.index(name)
-        values[:, column] += (_LID_SHUT - values[:, column]) * closure
-    for name in _LOWER_LIDS:
-        if name in names:
-            values[:, names.index(name)] += 80.0 * closure
-    return FapTracks(fps=tracks.fps, names=tracks.names, values=values, emotion=tracks.emotion)
+def add_blinks(tracks: FapTracks, *, seed: int = 0, boundaries: Sequence[float] = ()) -> FapTracks:
+    """Return the track with seeded blinks (see ``synthesis.face.add_blinks``)."""
+    return _add_blinks(tracks, blink_times(tracks.duration, seed=seed, boundaries=boundaries))
 
 
 def speech_track(
@@ -119,12 +123,110 @@ def speech_track(
     fps: float = 60.0,
     seed: int = 0,
 ) -> FapTracks:
-    """Predict the face for aligned phones with the shipped model of ``emotion``, with blinks."""
+    """Predict the face for aligned phones with the shipped model of ``emotion``, with blinks.
+
+    The bare model: no acoustic timing, no face motion. ``utterance_track`` is what stimuli
+    are made with.
+    """
     from synthesis.model import load_shipped
 
     model = load_shipped(emotion)
     tracks = model.predict(phones, fps=fps, duration=duration)
     return add_blinks(tracks, seed=seed)
+
+
+@dataclass(frozen=True)
+class SpeechFace:
+    """A face track made for an utterance, with what it was made from.
+
+    ``phones`` is the source alignment (eSpeak's events or the recording's TextGrid),
+    ``aligned`` the phones re-timed on the acoustic landmarks, ``constrictions`` those
+    landmarks, ``listening`` the FAPs the face relaxes to after the speech.
+    """
+
+    tracks: FapTracks
+    phones: list[Phone]
+    aligned: list[Phone]
+    constrictions: list[Constriction]
+    accents: list[tuple[float, float]]
+    listening: np.ndarray
+    settings: FaceSettings
+
+    def document(self) -> dict[str, Any]:
+        """Return the track's JSON object with the alignment, landmarks and settings in it."""
+        data = track_to_dict(self.tracks)
+        data["alignment"] = [[p.symbol, round(p.start, 6), round(p.end, 6)] for p in self.phones]
+        data["landmarks"] = [
+            {
+                "symbol": c.symbol,
+                "viseme": c.viseme,
+                "onset": round(c.onset, 6),
+                "release": round(c.release, 6),
+                "from_audio": c.from_audio,
+                "after_pause": c.after_pause,
+            }
+            for c in self.constrictions
+        ]
+        data["face"] = self.settings.to_dict()
+        data["listening"] = {
+            "frame": np.rint(self.listening).astype(int).tolist(),
+            "relax_s": self.settings.relax_s,
+        }
+        return data
+
+
+def utterance_track(
+    utterance: Utterance,
+    *,
+    emotion: str,
+    fps: float = 60.0,
+    seed: int = 0,
+    face: FaceSettings | None = None,
+) -> SpeechFace:
+    """Make the living face for an utterance (synthetic or recorded) in ``emotion``.
+
+    1. acoustic landmarks of stops, /f v/ and /m/ from the samples, phones re-timed on them;
+    2. the neutral and the emotion's shipped models predict the face from those phones, and
+       the expression is blended in with its onset ramp, intensity and relaxation;
+    3. jaw gain, pitch-accent brows and nods, blinks, gaze, head motion, asymmetry;
+    4. the lips are held closed over every labial constriction (``synthesis.lipsync``).
+    """
+    from synthesis.model import load_shipped
+
+    settings = face or FaceSettings()
+    constrictions = find_constrictions(utterance.samples, utterance.sample_rate, utterance.phones)
+    aligned = align_to_acoustics(utterance.phones, constrictions)
+    duration = utterance.duration
+    neutral = load_shipped("neutral").predict(aligned, fps=fps, duration=duration)
+    emotional = load_shipped(emotion).predict(aligned, fps=fps, duration=duration)
+    end = speech_end(aligned)
+    weight = expression_weight(neutral.times, end, settings)
+    blended = blend_expression(neutral, emotional, weight)
+    accents = pitch_accents(utterance.samples, utterance.sample_rate, aligned)
+    animated = animate(blended, aligned, accents=accents, settings=settings, seed=seed)
+    tracks = enforce_closures(animated, constrictions)
+    rest = _rest_pose(neutral, emotional, settings, animated.names)
+    return SpeechFace(
+        tracks=tracks,
+        phones=list(utterance.phones),
+        aligned=aligned,
+        constrictions=constrictions,
+        accents=accents,
+        listening=rest,
+        settings=settings,
+    )
+
+
+def _rest_pose(
+    neutral: FapTracks, emotional: FapTracks, settings: FaceSettings, names: Sequence[str]
+) -> np.ndarray:
+    """Return the listening face: the last frame at relax_to x intensity, mouth shut."""
+    weight = settings.intensity * settings.relax_to
+    pose = neutral.values[-1] + weight * (emotional.values[-1] - neutral.values[-1])
+    full = dict(zip(neutral.names, pose, strict=True))
+    for name in ("open_jaw", "lower_t_midlip", "raise_b_midlip", "raise_tongue_tip"):
+        full[name] = 0.0 if name != "open_jaw" else 20.0
+    return np.array([full.get(name, 0.0) for name in names])
 
 
 def read_alignment(path: str | Path, *, tier: str | None = None) -> list[Phone]:

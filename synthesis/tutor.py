@@ -21,10 +21,11 @@ from pathlib import Path
 from typing import Any
 
 from synthesis.espeak import Utterance, speak
+from synthesis.face import FaceSettings
 from synthesis.manifest import write_manifest
 from synthesis.prosody import prosody_for
 from synthesis.render import encode_audio
-from synthesis.tracks import speech_track, write_track
+from synthesis.tracks import utterance_track, write_track
 
 SITUATIONS: tuple[str, ...] = ("correct", "same_mistake", "different_mistake")
 EMOTIONS: tuple[str, ...] = ("neutral", "happy", "sad", "angry")
@@ -97,18 +98,22 @@ def generate_tutor(
     *,
     progress: Callable[[int, int, str], None] | None = None,
     fps: float = TRACK_FPS,
+    face: FaceSettings | None = None,
 ) -> list[Path]:
     """Write every clip of the tutor study into ``out_dir`` and return the files written.
 
     The learner's clips are ``<id>.m4a``; the tutor's are ``<id>.track.json`` + ``<id>.m4a``;
     ``tutor_media.yaml`` is the ``media:`` section pointing at them (paths relative to it).
-    Each (text, voice emotion) is synthesised once and shared by the four faces made for it.
+    Each (text, voice emotion) is synthesised once and shared by the four faces made for it;
+    each face is timed on that audio's acoustic landmarks (``synthesis.tracks.utterance_track``)
+    and lives as ``face`` says (default ``FaceSettings()``: full intensity).
     ``progress(done, total, clip_id)`` is called after each clip. ``manifest.json`` records
     every file's SHA-256 and the settings (texts, voices, prosody, seeds, frame rate): the same
     settings give the same bytes, so two runs give identical manifests.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    face = face or FaceSettings()
     clips = tutor_clips()
     spoken: dict[tuple[str, str, str], tuple[Utterance, Path]] = {}
     written: list[Path] = []
@@ -126,12 +131,8 @@ def generate_tutor(
         written.append(audio_path)
         entry = {"audio": audio_path.name}
         if clip.visual is not None:
-            tracks = speech_track(
-                utterance.phones,
-                emotion=clip.visual,
-                duration=utterance.duration,
-                fps=fps,
-                seed=clip_seed(clip),
+            tracks = utterance_track(
+                utterance, emotion=clip.visual, fps=fps, seed=clip_seed(clip), face=face
             )
             track_path = write_track(tracks, out / f"{clip.clip_id}.track.json")
             written.append(track_path)
@@ -140,7 +141,7 @@ def generate_tutor(
         if progress:
             progress(done, len(clips), clip.clip_id)
     written.append(write_media_yaml(media, out / "tutor_media.yaml"))
-    written.append(write_manifest(out, written, _settings(clips, fps=fps)))
+    written.append(write_manifest(out, written, _settings(clips, fps=fps, face=face)))
     return written
 
 
@@ -149,10 +150,11 @@ def clip_seed(clip: Clip) -> int:
     return zlib.crc32(clip.clip_id.encode())
 
 
-def _settings(clips: list[Clip], *, fps: float) -> dict[str, Any]:
-    """Return what made the clips, for the manifest: voices, prosody, texts, seeds."""
+def _settings(clips: list[Clip], *, fps: float, face: FaceSettings) -> dict[str, Any]:
+    """Return what made the clips, for the manifest: voices, prosody, face, texts, seeds."""
     return {
         "fps": fps,
+        "face": face.to_dict(),
         "tutor_voice": TUTOR_VOICE,
         "learner_variant": LEARNER_VARIANT,
         "prosody": {emotion: asdict(prosody_for(emotion)) for emotion in EMOTIONS},

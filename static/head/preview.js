@@ -54,4 +54,10 @@ document.getElementById("pick").addEventListener("change", async () => {
 });
 
 window.avlabHead = head;
-window.avlabPreview = { play, ready: loadFromQuery() };
+// `stop()` stops following the audio (the head then shows its listening face).
+function stop() {
+  if (stopFollowing) stopFollowing();
+  stopFollowing = null;
+}
+
+window.avlabPreview = { play, stop, ready: loadFromQuery() };

@@ -49,6 +49,17 @@ const COLOURS = {
   shirt: "#3f5f7a",
 };
 
+// Head and eye angles (MPEG-4 FAPs 48-50 and 23-26, units of 1e-5 rad), which tracks made by
+// synthesis.face carry after the 23 FAPs above. Pitch + = down, yaw + = towards the face's
+// left (the viewer's right), roll + = the top of the head towards the face's left.
+export const MOTION_NAMES = [
+  "head_pitch", "head_yaw", "head_roll", "yaw_l_eyeball", "yaw_r_eyeball", "pitch_l_eyeball",
+  "pitch_r_eyeball",
+];
+const HEAD_RADIUS = 120; // px from the neck pivot: how far a head turn moves the face
+const EYEBALL_RADIUS = 18; // px: a 12 mm eyeball on this face (1.5 px per mm)
+const ANGLE_UNIT = 1e-5;
+
 export const FAP_NAMES = [
   "open_jaw", "lower_t_midlip", "raise_b_midlip", "stretch_l_cornerlip", "stretch_r_cornerlip",
   "raise_l_cornerlip", "raise_r_cornerlip", "push_b_lip", "push_t_lip", "raise_tongue_tip",
@@ -88,7 +99,7 @@ export function checkTrack(track) {
 
 /** Interpolate a track's FAP values at `seconds` (clamped to its first and last frame). */
 export function fapsAt(track, seconds) {
-  const faps = Object.fromEntries(FAP_NAMES.map((name) => [name, 0]));
+  const faps = Object.fromEntries([...FAP_NAMES, ...MOTION_NAMES].map((name) => [name, 0]));
   const n = track.frames.length;
   if (n === 0) return faps;
   const position = clamp(seconds * track.fps, 0, n - 1);
@@ -206,66 +217,69 @@ export function createTalkingHead(container, options = {}) {
     fill: COLOURS.shirt }, svg);
   el("path", { d: "M 158 330 L 158 420 Q 200 440 242 420 L 242 330 Z",
     fill: COLOURS.skinShade }, svg);
+  // Everything above the neck turns and nods with the head (FAPs 48-50).
+  const headGroup = el("g", {}, svg);
   for (const x of [66, 334]) {
-    el("ellipse", { cx: x, cy: 232, rx: 16, ry: 30, fill: COLOURS.skinShade }, svg);
+    el("ellipse", { cx: x, cy: 232, rx: 16, ry: 30, fill: COLOURS.skinShade }, headGroup);
   }
-  const headShape = el("path", { fill: COLOURS.skin }, svg);
+  const headShape = el("path", { fill: COLOURS.skin }, headGroup);
   el("path", {
     d: "M 70 222 C 58 120 110 58 200 56 C 290 58 342 120 330 222 C 322 170 300 128 262 120 " +
       "C 230 112 170 112 138 120 C 100 128 78 170 70 222 Z",
     fill: COLOURS.hair,
-  }, svg);
+  }, headGroup);
 
   // Cheeks (Duchenne lift) and nasolabial folds.
   const cheeks = {};
   const folds = {};
   for (const side of ["l", "r"]) {
-    cheeks[side] = el("ellipse", { rx: 24, ry: 14, fill: "#e7a88f", opacity: 0 }, svg);
+    cheeks[side] = el("ellipse", { rx: 24, ry: 14, fill: "#e7a88f", opacity: 0 }, headGroup);
     folds[side] = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 2.4,
-      "stroke-linecap": "round" }, svg);
+      "stroke-linecap": "round" }, headGroup);
   }
 
   // Eyes: white and iris inside the lid aperture; lash line on the upper lid; crease above.
   const eyes = {};
   for (const side of ["l", "r"]) {
     const c = EYE[side];
-    const group = el("g", {}, svg);
+    const group = el("g", {}, headGroup);
     const white = el("path", { fill: COLOURS.eyeWhite }, group);
     const inner = el("g", { "clip-path": `url(#${id}-eye-${side})` }, group);
-    el("circle", { cx: c.x, cy: c.y, r: 10.5, fill: COLOURS.iris }, inner);
-    el("circle", { cx: c.x, cy: c.y, r: 4.5, fill: "#1b1b1b" }, inner);
-    el("circle", { cx: c.x + 3, cy: c.y - 3, r: 1.8, fill: "#ffffff" }, inner);
+    const iris = el("g", {}, inner);
+    el("circle", { cx: c.x, cy: c.y, r: 10.5, fill: COLOURS.iris }, iris);
+    el("circle", { cx: c.x, cy: c.y, r: 4.5, fill: "#1b1b1b" }, iris);
+    el("circle", { cx: c.x + 3, cy: c.y - 3, r: 1.8, fill: "#ffffff" }, iris);
     const lash = el("path", { fill: "none", stroke: "#3a2a20", "stroke-width": 2.6,
       "stroke-linecap": "round" }, group);
     const lowerLine = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 1.4 },
       group);
     const crease = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 1.6,
       "stroke-linecap": "round" }, group);
-    eyes[side] = { white, lash, lowerLine, crease };
+    eyes[side] = { white, lash, lowerLine, crease, iris };
   }
 
   // Brows and the frown lines between them.
   const brows = {};
   for (const side of ["l", "r"]) {
     brows[side] = el("path", { fill: COLOURS.brow, stroke: COLOURS.brow, "stroke-width": 1.5,
-      "stroke-linejoin": "round" }, svg);
+      "stroke-linejoin": "round" }, headGroup);
   }
   const frownLines = el("path", { fill: "none", stroke: COLOURS.line, "stroke-width": 1.6,
-    "stroke-linecap": "round", opacity: 0 }, svg);
+    "stroke-linecap": "round", opacity: 0 }, headGroup);
 
   // Nose: bridge shadow, wings, nostrils and the wrinkles of raise_nose.
   el("path", { d: "M 190 215 C 188 240 184 255 182 266", fill: "none",
-    stroke: COLOURS.skinShade, "stroke-width": 2, "stroke-linecap": "round" }, svg);
+    stroke: COLOURS.skinShade, "stroke-width": 2, "stroke-linecap": "round" }, headGroup);
   const noseWings = el("path", { fill: "none", stroke: COLOURS.line, "stroke-width": 2.2,
-    "stroke-linecap": "round" }, svg);
-  const nostrils = el("path", { fill: "#8a5a45" }, svg);
+    "stroke-linecap": "round" }, headGroup);
+  const nostrils = el("path", { fill: "#8a5a45" }, headGroup);
   const noseWrinkles = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 1.6,
-    opacity: 0 }, svg);
+    opacity: 0 }, headGroup);
 
   // Mouth: lips, then the cavity with tongue, teeth and (guarded) gums clipped to the opening.
-  const lips = el("path", { fill: COLOURS.lip }, svg);
-  const upperLipShade = el("path", { fill: COLOURS.upperLip }, svg);
-  const cavity = el("g", { "clip-path": `url(#${id}-mouth)` }, svg);
+  const lips = el("path", { fill: COLOURS.lip }, headGroup);
+  const upperLipShade = el("path", { fill: COLOURS.upperLip }, headGroup);
+  const cavity = el("g", { "clip-path": `url(#${id}-mouth)` }, headGroup);
   const cavityInner = el("g", gumGuard ? { "clip-path": `url(#${id}-gums)` } : {}, cavity);
   const cavityFill = el("rect", { x: 120, y: 240, width: 160, height: 160,
     fill: COLOURS.cavity }, cavityInner);
@@ -280,7 +294,7 @@ export function createTalkingHead(container, options = {}) {
   // The tip rests behind the lower teeth and shows when raised towards the alveolar ridge.
   const tongueTip = el("ellipse", { cx: 200, rx: 13, ry: 7, fill: COLOURS.tongueTip },
     cavityInner);
-  el("rect", { x: 150, y: GUM_LINE - 14, width: 100, height: 15, fill: COLOURS.gum,
+  el("rect", { x: 150, y: GUM_LINE - 14, width: 100, height: 14, fill: COLOURS.gum,
     "data-part": "gums" }, cavityInner);
   const upperTeethWidths = [7, 8, 9, 11, 11, 9, 8, 7];
   const teethLeft = 200 - upperTeethWidths.reduce((a, b) => a + b, 0) / 2;
@@ -300,9 +314,9 @@ export function createTalkingHead(container, options = {}) {
   }
   el("path", { d: separators.join(" "), stroke: COLOURS.toothLine, "stroke-width": 0.7 },
     cavityInner);
-  const cavityOutline = el("path", { fill: "none", stroke: "#7a2f33", "stroke-width": 1.2 }, svg);
+  const cavityOutline = el("path", { fill: "none", stroke: "#7a2f33", "stroke-width": 1.2 }, headGroup);
   const chinCrease = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 2,
-    "stroke-linecap": "round" }, svg);
+    "stroke-linecap": "round" }, headGroup);
 
   container.appendChild(svg);
 
@@ -310,10 +324,77 @@ export function createTalkingHead(container, options = {}) {
   let lastTime = null;
   const followers = new Set();
   let lastGeometry = null;
+  let lastFaps = {};
+  let idle = null;
+  const listenAfterFollow = options.listen !== false;
+
+  function stopIdle() {
+    if (idle) cancelAnimationFrame(idle.handle);
+    idle = null;
+  }
+
+  // The listening face: from the last pose it relaxes to the track's listening pose (or a
+  // neutral rest) and keeps living: blinks every 2-6 s, slow head drift, a little breathing.
+  function listen() {
+    stopIdle();
+    const from = { ...lastFaps };
+    const to = Object.fromEntries([...FAP_NAMES, ...MOTION_NAMES].map((name) => [name, 0]));
+    to.open_jaw = 20;
+    let relaxMs = 1000;
+    if (track && track.listening && Array.isArray(track.listening.frame)) {
+      track.names.forEach((name, k) => { to[name] = track.listening.frame[k]; });
+      relaxMs = 1000 * (track.listening.relax_s || 1);
+    }
+    for (const name of MOTION_NAMES) to[name] = 0;
+    let seed = 12345;
+    const random = () => { seed = (seed * 16807) % 2147483647; return seed / 2147483647; };
+    const t0 = performance.now();
+    let blinkAt = t0 + 600 + 2000 * random();
+    const state = { handle: 0 };
+    idle = state;
+    const tick = (now) => {
+      if (idle !== state) return;
+      const k = Math.min(1, (now - t0) / relaxMs);
+      const ease = k * k * (3 - 2 * k);
+      const pose = {};
+      for (const name of Object.keys(to)) pose[name] = (from[name] || 0) * (1 - ease) + to[name] * ease;
+      const s = (now - t0) / 1000;
+      pose.head_pitch += 1400 * Math.sin(2 * Math.PI * 0.21 * s) + 500 * Math.sin(2 * Math.PI * 0.07 * s);
+      pose.head_yaw += 1200 * Math.sin(2 * Math.PI * 0.13 * s + 1);
+      pose.head_roll += 700 * Math.sin(2 * Math.PI * 0.09 * s + 2);
+      pose.open_jaw += 6 * Math.sin(2 * Math.PI * 0.25 * s); // breathing
+      const dt = now - blinkAt;
+      if (dt > 230) blinkAt = now + 2000 + 4000 * random();
+      else if (dt >= 0) {
+        const shut = dt < 100 ? Math.min(1, dt / 70) : Math.max(0, 1 - (dt - 100) / 130);
+        for (const side of ["l", "r"]) {
+          const name = `close_t_${side}_eyelid`;
+          pose[name] += (1024 - pose[name]) * shut;
+        }
+      }
+      if (svg.isConnected) drawFaps(pose);
+      state.handle = requestAnimationFrame(tick);
+    };
+    state.handle = requestAnimationFrame(tick);
+  }
 
   function drawFaps(input) {
-    const f = Object.fromEntries(FAP_NAMES.map((name) => [name, Number(input[name]) || 0]));
+    const f = Object.fromEntries([...FAP_NAMES, ...MOTION_NAMES]
+      .map((name) => [name, Number(input[name]) || 0]));
+    lastFaps = f;
     const m = mouthGeometry(f);
+
+    // Head motion: a nod moves the face down, a turn sideways, a roll tilts it about the neck.
+    const pitch = f.head_pitch * ANGLE_UNIT;
+    const yaw = f.head_yaw * ANGLE_UNIT;
+    const roll = (f.head_roll * ANGLE_UNIT * 180) / Math.PI;
+    headGroup.setAttribute("transform",
+      `translate(${f1(yaw * HEAD_RADIUS)} ${f1(0.8 * pitch * HEAD_RADIUS)}) rotate(${f1(roll)} 200 400)`);
+    for (const side of ["l", "r"]) {
+      const gx = f[`yaw_${side}_eyeball`] * ANGLE_UNIT * EYEBALL_RADIUS;
+      const gy = f[`pitch_${side}_eyeball`] * ANGLE_UNIT * EYEBALL_RADIUS;
+      eyes[side].iris.setAttribute("transform", `translate(${f1(gx)} ${f1(gy)})`);
+    }
 
     // Head outline: the jaw (chin) follows open_jaw; the temples stay.
     const chinY = 404 + m.jaw;
@@ -458,22 +539,30 @@ export function createTalkingHead(container, options = {}) {
     container,
     /** Use `trackData` (a parsed avlab-fap-track object) and draw its first frame. */
     load(trackData) {
+      stopIdle();
       track = checkTrack(trackData);
       head.drawAt(0);
       return head;
     },
     /** Draw the frame at `seconds` of the loaded track (interpolated); returns the geometry. */
     drawAt(seconds) {
+      stopIdle();
       lastTime = seconds;
       return drawFaps(track ? fapsAt(track, seconds) : {});
     },
     /** Draw an explicit pose: an object of FAP values (missing names are 0). */
     drawFaps(faps) {
+      stopIdle();
       lastTime = null;
       return drawFaps(faps);
     },
-    /** Draw every animation frame at `media.currentTime`; returns a function that stops. */
+    /**
+     * Draw every animation frame at `media.currentTime`; returns a function that stops.
+     * Stopping hands over to the listening face (see `listen`) when the track has a
+     * listening pose, unless the head was created with `{ listen: false }`.
+     */
     follow(media) {
+      stopIdle();
       let running = true;
       let handle = 0;
       const tick = () => {
@@ -486,13 +575,29 @@ export function createTalkingHead(container, options = {}) {
       media.addEventListener("seeked", onSeek);
       tick();
       const stop = () => {
+        if (!running) return;
         running = false;
         cancelAnimationFrame(handle);
         media.removeEventListener("seeked", onSeek);
         followers.delete(stop);
+        if (listenAfterFollow && track && track.listening) listen();
       };
       followers.add(stop);
       return stop;
+    },
+    /**
+     * Show the listening face (while the participant answers, or during another speaker's
+     * turn): relax to the track's listening pose, or a neutral rest without a track, and
+     * keep blinking and moving slightly until the next draw, follow, load or destroy.
+     */
+    listen() {
+      lastTime = null;
+      listen();
+      return head;
+    },
+    /** True while the listening face is animating. */
+    get listening() {
+      return idle !== null;
     },
     /** The time of the last frame drawn from the track (null for an explicit pose). */
     get lastTime() {
@@ -508,8 +613,9 @@ export function createTalkingHead(container, options = {}) {
     },
     /** Stop following any media and remove the head from the page. */
     destroy() {
-      for (const stop of [...followers]) stop();
       track = null;
+      for (const stop of [...followers]) stop();
+      stopIdle();
       svg.remove();
     },
   };

@@ -18,9 +18,10 @@ import numpy as np
 import pytest
 
 from synthesis.espeak import Utterance, speak
+from synthesis.phones import Phone
 from synthesis.prosody import prosody_for
 from synthesis.render import CHROMIUM, CHROMIUM_ARGS, encode_audio
-from synthesis.tracks import speech_track, write_track
+from synthesis.tracks import SpeechFace, utterance_track, write_track
 from synthesis.visemes import viseme_of
 
 pytestmark = pytest.mark.e2e
@@ -41,10 +42,11 @@ class _QuietHandler(http.server.SimpleHTTPRequestHandler):
         pass
 
 
-def _make_clip(directory: Path, name: str, utterance: Utterance, emotion: str) -> None:
-    tracks = speech_track(utterance.phones, emotion=emotion, duration=utterance.duration, seed=5)
-    write_track(tracks, directory / f"{name}.track.json")
+def _make_clip(directory: Path, name: str, utterance: Utterance, emotion: str) -> SpeechFace:
+    face = utterance_track(utterance, emotion=emotion, seed=5)
+    write_track(face, directory / f"{name}.track.json")
     encode_audio(utterance.samples, utterance.sample_rate, directory / f"{name}.m4a")
+    return face
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +58,7 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
     clips.mkdir()
     speech = speak(SENTENCE, prosody=prosody_for("neutral"))
     happy = speak(HAPPY_SENTENCE, prosody=prosody_for("happy"))
-    _make_clip(clips, "speech", speech, "neutral")
+    speech_face = _make_clip(clips, "speech", speech, "neutral")
     _make_clip(clips, "happy", happy, "happy")
     handler = functools.partial(_QuietHandler, directory=str(root))
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
@@ -66,6 +68,7 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
         yield {
             "url": f"http://127.0.0.1:{server.server_address[1]}",
             "speech": speech,
+            "speech_face": speech_face,
             "happy": happy,
         }
     finally:
@@ -126,9 +129,10 @@ def _count(pixels: np.ndarray, colour: tuple[int, int, int], tolerance: int = 10
 
 def test_mouth_opens_at_vowel_centres_and_closes_at_bilabials(browser: Any, site: dict) -> None:
     page = _open_clip(browser, site, "speech")
-    phones = site["speech"].phones
-    closures = [p for p in phones if viseme_of(p.symbol) == "PP"]
-    vowels = [p for p in phones if viseme_of(p.symbol) in ("a", "aa")]
+    face = site["speech_face"]
+    # The lips are shut in the middle of each acoustic closure (silence, voice bar, murmur).
+    closures = [Phone(c.symbol, c.onset, c.release) for c in face.constrictions if c.viseme == "PP"]
+    vowels = [p for p in face.aligned if viseme_of(p.symbol) in ("a", "aa")]
     assert len(closures) >= 4 and len(vowels) >= 3  # "Mamma och pappa"
     for phone in closures + vowels:
         drawn = _seek(page, phone.centre)
@@ -175,13 +179,14 @@ def test_head_follows_the_playing_audio(browser: Any, site: dict) -> None:
 def test_happy_face_shows_teeth_but_never_the_gums(browser: Any, site: dict) -> None:
     page = _open_clip(browser, site, "happy")
     duration = site["happy"].duration
+    page.evaluate("() => window.avlabPreview.stop()")  # draw only the frames asked for
     teeth_frames = 0
     for t in np.arange(0.0, duration, 0.1):
         page.evaluate("(t) => window.avlabHead.drawAt(t)", float(t))
         mouth = _pixels(page)[MOUTH_ROWS]
         assert _count(mouth, GUM) == 0, f"gums visible at {t:.2f} s"
         teeth_frames += _count(mouth, TEETH) > 40
-    assert teeth_frames >= 5  # a smile that talks shows its teeth
+    assert teeth_frames >= 0.5 * len(np.arange(0.0, duration, 0.1))  # it talks with its teeth
 
     # Even a grin far beyond any model's output stays gum-free; without the guard the same
     # pose shows them, so the pixel check above can see gums when they are there.

@@ -1,0 +1,256 @@
+"""Acoustic landmarks of obstruents, found in the audio itself, and phones re-timed on them.
+
+eSpeak NG (and many forced aligners) put a voiceless stop's segment at its burst: the closure
+silence is the tail of the segment before it. A face driven by those marks closes the lips
+for /p/ after the silence, and opens them 45-130 ms after the burst. So the closure is taken
+from the signal: for each stop, fricative /f v/ and nasal /m/ the constriction is the stretch
+of low energy around the phone (silence or voice bar for a stop, frication for /f v/, the
+murmur for /m/); its start is the closure onset, its end the burst (the release), and the
+first voiced frame after it the voicing onset.
+
+The same path serves synthetic and recorded speech: it needs the samples and an approximate
+phone alignment (eSpeak's events, or a TextGrid), nothing else.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from synthesis.phones import Phone
+from synthesis.visemes import viseme_of
+
+# Viseme classes whose constriction is timed from the audio; the lips' classes are checked.
+LIP_VISEMES = ("PP", "FF")
+_TIMED_VISEMES = ("PP", "FF", "DD", "KK")
+_STOP_SYMBOLS = frozenset("p b t d k g".split())
+_HOP_S = 0.001
+_WINDOW_S = 0.005
+# A stop after a pause has no audible closure onset: the lips are taken to close this long
+# before the burst (a typical voiceless stop closure, 60-120 ms in read speech).
+PAUSE_CLOSURE_S = 0.09
+_MIN_CONSTRICTION_S = 0.015
+_MAX_CONSTRICTION_S = 0.25
+
+
+@dataclass(frozen=True)
+class Constriction:
+    """The acoustic landmarks of one obstruent token (times in seconds).
+
+    ``onset`` is the closure onset (start of the silence, voice bar, frication or murmur),
+    ``release`` the burst (or the end of frication/murmur), ``voicing`` the first voiced
+    instant after ``onset`` (None if none within 150 ms); ``after_pause`` says that the
+    onset was not audible (silence before) and was set ``PAUSE_CLOSURE_S`` before the
+    release; ``from_audio`` is False when no constriction was found and the alignment's own
+    marks are used.
+    """
+
+    index: int
+    symbol: str
+    viseme: str
+    onset: float
+    release: float
+    voicing: float | None
+    after_pause: bool
+    from_audio: bool
+
+    @property
+    def duration(self) -> float:
+        """Return the constriction's length in seconds."""
+        return self.release - self.onset
+
+    @property
+    def vot(self) -> float | None:
+        """Return the voice onset time (voicing - release), negative for prevoicing."""
+        return None if self.voicing is None else self.voicing - self.release
+
+
+def energy_db(samples: np.ndarray, sample_rate: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return (times, short-time energy in dB re the utterance's loudest frame).
+
+    5 ms windows every 1 ms; digital silence is floored at -90 dB.
+    """
+    x = np.asarray(samples, dtype=float)
+    hop = max(1, int(round(_HOP_S * sample_rate)))
+    window = max(hop, int(round(_WINDOW_S * sample_rate)))
+    if len(x) < window:
+        return np.zeros(0), np.zeros(0)
+    power = np.convolve(x**2, np.ones(window) / window, mode="valid")[::hop]
+    level = 10.0 * np.log10(power + 1e-9)
+    level = np.maximum(level - level.max(), -90.0)
+    times = (np.arange(len(level)) * hop + window / 2) / sample_rate
+    return times, level
+
+
+def voiced_times(samples: np.ndarray, sample_rate: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return (times, voiced?) from Praat's pitch tracker (10 ms steps, 60-500 Hz)."""
+    import parselmouth
+
+    sound = parselmouth.Sound(np.asarray(samples, dtype=float) / 32768.0, sample_rate)
+    pitch = sound.to_pitch(time_step=0.01, pitch_floor=60.0, pitch_ceiling=500.0)
+    return np.asarray(pitch.xs()), np.asarray(pitch.selected_array["frequency"]) > 0
+
+
+def find_constrictions(
+    samples: np.ndarray, sample_rate: int, phones: Sequence[Phone]
+) -> list[Constriction]:
+    """Find the acoustic constriction of every stop, /f v/ and /m/ token in ``phones``.
+
+    Stops first (their silence is unambiguous), then /f v m/, whose constriction is kept
+    between the neighbouring stops' landmarks (the frication of "annat fel" starts at the
+    /t/'s burst, not at its closure).
+    """
+    times, level = energy_db(samples, sample_rate)
+    voicing_t, voiced = voiced_times(samples, sample_rate)
+    stops: dict[int, Constriction] = {}
+    others: list[tuple[int, str]] = []
+    for index, phone in enumerate(phones):
+        viseme = _viseme(phone.symbol)
+        if viseme not in _TIMED_VISEMES:
+            continue
+        if _is_stop(phone.symbol):
+            stops[index] = _stop(index, phone, viseme, phones, times, level)
+        elif viseme in LIP_VISEMES:
+            others.append((index, viseme))
+    found = dict(stops)
+    for index, viseme in others:
+        before = [c.release for i, c in stops.items() if i == index - 1]
+        after = [c.onset for i, c in stops.items() if i == index + 1]
+        bounds = (before[0] if before else -np.inf, after[0] if after else np.inf)
+        found[index] = _continuant(index, phones[index], viseme, bounds, times, level)
+    return [_with_voicing(found[i], voicing_t, voiced) for i in sorted(found)]
+
+
+def align_to_acoustics(
+    phones: Sequence[Phone], constrictions: Sequence[Constriction]
+) -> list[Phone]:
+    """Re-time phones so each timed token spans its constriction (onset to release).
+
+    The segment before a token ends at its onset and the one after starts at its release (a
+    voiceless stop's aspiration goes to the following sound, whose lips are already open).
+    Neighbours keep at least 10 ms; the phones stay contiguous and end where they ended.
+    """
+    starts = [p.start for p in phones]
+    ends = [p.end for p in phones]
+    for c in constrictions:
+        if not c.from_audio:
+            continue
+        i = c.index
+        low = starts[i - 1] + 0.01 if i > 0 else 0.0
+        high = ends[i + 1] - 0.01 if i + 1 < len(phones) else ends[i]
+        onset = min(max(c.onset, low), c.release - 0.005)
+        release = max(min(c.release, high), onset + 0.005)
+        starts[i], ends[i] = onset, release
+        if i > 0:
+            ends[i - 1] = onset
+        if i + 1 < len(phones):
+            starts[i + 1] = release
+    return [Phone(p.symbol, s, e) for p, s, e in zip(phones, starts, ends, strict=True)]
+
+
+def _viseme(symbol: str) -> str:
+    try:
+        return viseme_of(symbol)
+    except ValueError:
+        return "sil"
+
+
+def _is_stop(symbol: str) -> bool:
+    return symbol.lower().rstrip(":") in _STOP_SYMBOLS
+
+
+def _fallback(index: int, phone: Phone, viseme: str) -> Constriction:
+    return Constriction(
+        index, phone.symbol, viseme, phone.start, phone.end, None, False, from_audio=False
+    )
+
+
+def _stop(
+    index: int,
+    phone: Phone,
+    viseme: str,
+    phones: Sequence[Phone],
+    times: np.ndarray,
+    level: np.ndarray,
+) -> Constriction:
+    """Time a stop: the quiet stretch (silence or voice bar) that ends at its burst."""
+    # The closure may lie wholly before the stop's segment (eSpeak puts it at the burst).
+    end = min(phone.end, phone.start + 0.05)
+    core_zone = (times >= phone.start - 0.06) & (times <= end)
+    context = (times >= phone.start - 0.2) & (times <= phone.end + 0.1)
+    if core_zone.sum() < 3:
+        return _fallback(index, phone, viseme)
+    core = int(np.flatnonzero(core_zone)[np.argmin(level[core_zone])])
+    floor, ceiling = float(level[core]), float(level[context].max())
+    if ceiling - floor < 8.0:
+        return _fallback(index, phone, viseme)  # no dip: nothing acoustic to time
+    first, last = _run(level <= floor + 0.4 * (ceiling - floor), core)
+    onset, release = float(times[first]), float(times[last])
+    previous = phones[index - 1] if index > 0 else None
+    after_pause = (
+        previous is not None
+        and _viseme(previous.symbol) == "sil"
+        and (onset <= previous.start + 0.02 or release - onset > PAUSE_CLOSURE_S)
+    )
+    if after_pause:
+        onset = max(onset, release - PAUSE_CLOSURE_S)
+    if not _MIN_CONSTRICTION_S <= release - onset <= _MAX_CONSTRICTION_S:
+        return _fallback(index, phone, viseme)
+    return Constriction(index, phone.symbol, viseme, onset, release, None, after_pause, True)
+
+
+def _continuant(
+    index: int,
+    phone: Phone,
+    viseme: str,
+    bounds: tuple[float, float],
+    times: np.ndarray,
+    level: np.ndarray,
+) -> Constriction:
+    """Time /f v m/: the stretch around the segment's middle that is as quiet as its middle.
+
+    Frication and nasal murmur are 10-25 dB below the neighbouring vowels; the run of frames
+    within 6 dB of the segment's middle third (or quieter) is the constriction.
+    """
+    a, b = phone.start + phone.duration / 3, phone.end - phone.duration / 3
+    middle = (times >= a) & (times <= b)
+    context = (times >= phone.start - 0.1) & (times <= phone.end + 0.1)
+    if middle.sum() < 3:
+        return _fallback(index, phone, viseme)
+    centre = int(np.flatnonzero(middle)[middle.sum() // 2])
+    typical = float(np.median(level[middle]))
+    if float(level[context].max()) - typical < 8.0:
+        return _fallback(index, phone, viseme)
+    inside = (level <= typical + 6.0) & (times > bounds[0]) & (times < bounds[1])
+    first, last = _run(inside, centre)
+    onset, release = max(float(times[first]), bounds[0]), min(float(times[last]), bounds[1])
+    if not _MIN_CONSTRICTION_S <= release - onset <= _MAX_CONSTRICTION_S:
+        return _fallback(index, phone, viseme)
+    return Constriction(index, phone.symbol, viseme, onset, release, None, False, True)
+
+
+def _run(mask: np.ndarray, core: int) -> tuple[int, int]:
+    """Return the first and last index of the run of True in ``mask`` that contains ``core``."""
+    if not mask[core]:
+        return core, core
+    first = core
+    while first > 0 and mask[first - 1]:
+        first -= 1
+    last = core
+    while last + 1 < len(mask) and mask[last + 1]:
+        last += 1
+    return first, last
+
+
+def _with_voicing(c: Constriction, times: np.ndarray, voiced: np.ndarray) -> Constriction:
+    # A voiceless stop's voicing starts after the burst; a voiced obstruent's during the
+    # constriction (prevoicing), past the preceding vowel's last pitch period.
+    voiceless = c.symbol.lower().rstrip(":") in ("p", "t", "k", "f")
+    start = c.release if voiceless else c.onset + 0.015
+    window = (times >= start) & (times <= c.release + 0.15) & voiced
+    voicing = float(times[window][0]) if window.any() else None
+    return Constriction(
+        c.index, c.symbol, c.viseme, c.onset, c.release, voicing, c.after_pause, c.from_audio
+    )
