@@ -326,6 +326,7 @@ def register_synthesis_commands(group: click.Group) -> None:
         cli_tutor.generate_tutor,
         cli_tutor.render_video,
         cli_tutor.make_head_clip,
+        cli_tutor.check_stimuli,
     ):
         group.add_command(command)
 

@@ -16,14 +16,39 @@ import click
     default=None,
     help="Also render each tutor clip as a video file (headless Chromium + ffmpeg).",
 )
-def generate_tutor(out: Path, fps: float, video: str | None) -> None:
+@click.option(
+    "--loudness",
+    type=float,
+    default=None,
+    help="Set every clip to this integrated loudness in LUFS (e.g. -23, EBU R128).",
+)
+@click.option(
+    "--intensity",
+    type=click.FloatRange(0, 100),
+    default=100.0,
+    show_default=True,
+    help="Expression intensity of the faces in percent (0 = neutral face).",
+)
+def generate_tutor(
+    out: Path, fps: float, video: str | None, loudness: float | None, intensity: float
+) -> None:
     """Build every clip of the tutor study (voices, face tracks, media section) into OUT."""
     from synthesis import tutor
+    from synthesis.face import FaceSettings
 
     def report(done: int, total: int, clip_id: str) -> None:
         click.echo(f"[{done:2d}/{total}] {clip_id}")
 
-    written = tutor.generate_tutor(out, progress=report, fps=fps)
+    try:
+        written = tutor.generate_tutor(
+            out,
+            progress=report,
+            fps=fps,
+            face=FaceSettings(intensity=intensity / 100),
+            loudness=loudness,
+        )
+    except ValueError as error:
+        raise click.ClickException(str(error)) from error
     click.echo(f"{len(written)} files in {out}; media section: {out / 'tutor_media.yaml'}")
     if video:
         from synthesis.render import head_page, render_video
@@ -72,6 +97,15 @@ def render_video(track: Path, audio: Path, out: Path, fps: float, scale: float) 
 @click.option("--voice-emotion", default=None, help="The voice's emotion (default: --emotion).")
 @click.option("--variant", default=None, help="eSpeak voice variant, e.g. f3 (female).")
 @click.option("--fps", default=60.0, show_default=True, help="Frame rate of the face track.")
+@click.option(
+    "--intensity",
+    type=click.FloatRange(0, 100),
+    default=100.0,
+    show_default=True,
+    help="Expression intensity in percent (0 = neutral face, 100 = the emotion's model).",
+)
+@click.option("--seed", default=0, show_default=True, help="Seed of blinks, gaze and head motion.")
+@click.option("--loudness", type=float, default=None, help="Integrated loudness in LUFS.")
 def make_head_clip(
     out: Path,
     text: str | None,
@@ -82,12 +116,23 @@ def make_head_clip(
     voice_emotion: str | None,
     variant: str | None,
     fps: float,
+    intensity: float,
+    seed: int,
+    loudness: float | None,
 ) -> None:
-    """Make a talking-head clip OUT.track.json + OUT.m4a from text or a recording."""
+    """Make a talking-head clip OUT.track.json + OUT.m4a from text or a recording.
+
+    The face is timed on the audio's own acoustic landmarks (stop closures, bursts) in both
+    cases; `avlab check-stimuli` measures the result.
+    """
+    from dataclasses import replace
+
     from synthesis.espeak import speak
+    from synthesis.face import FaceSettings
     from synthesis.prosody import prosody_for
     from synthesis.render import encode_audio
-    from synthesis.tracks import load_recording, speech_track, write_track
+    from synthesis.tracks import load_recording, utterance_track, write_track
+    from synthesis.voice import match_loudness
 
     if (text is None) == (recording is None):
         raise click.UsageError("give either --text or --recording")
@@ -99,8 +144,16 @@ def make_head_clip(
             utterance = speak(text, prosody=prosody, variant=variant)
         else:
             utterance = load_recording(recording, alignment, tier=tier)
-        tracks = speech_track(
-            utterance.phones, emotion=emotion, duration=utterance.duration, fps=fps
+        if loudness is not None:
+            matched = match_loudness(utterance.samples, utterance.sample_rate, loudness)
+            utterance = replace(utterance, samples=matched)
+        tracks = utterance_track(
+            utterance,
+            emotion=emotion,
+            fps=fps,
+            seed=seed,
+            face=FaceSettings(intensity=intensity / 100),
+            voice_emotion=(voice_emotion or emotion) if text is not None else voice_emotion,
         )
     except ValueError as error:
         raise click.ClickException(str(error)) from error
@@ -110,3 +163,34 @@ def make_head_clip(
         utterance.samples, utterance.sample_rate, base.with_name(base.name + ".m4a")
     )
     click.echo(f"wrote {track_path} and {audio_path} ({utterance.duration:.2f} s)")
+
+
+@click.command("check-stimuli")
+@click.argument("directory", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Folder for report.md, tokens.csv, voices.csv and voice_directions.csv.",
+)
+def check_stimuli(directory: Path, out: Path) -> None:
+    """Measure lip sync (ITU-R BT.1359) and voices of DIRECTORY's clips; fail if out of sync."""
+    from synthesis.stimulus_report import check_stimuli as check
+    from synthesis.stimulus_report import write_report
+
+    report = check(directory)
+    path = write_report(report, out, source=str(directory))
+    click.echo(
+        f"{len(report.tokens)} labial tokens, {len(report.failures)} outside the ITU-R BT.1359 "
+        f"window; {len(report.voices)} voices measured; report: {path}"
+    )
+    for row in report.failures:
+        click.echo(
+            f"  out of sync: {row['clip']} {row['symbol']} at {row['onset_s']} s "
+            f"(closure {row['closure_offset_ms']} ms, release {row['release_offset_ms']} ms)",
+            err=True,
+        )
+    for problem in report.problems:
+        click.echo(f"  problem: {problem}", err=True)
+    if not report.ok:
+        raise SystemExit(1)

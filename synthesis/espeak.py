@@ -26,6 +26,7 @@ import numpy as np
 
 from synthesis.phones import Phone
 from synthesis.prosody import EMOTION_PROSODY, Prosody
+from synthesis.voice import shape_voice
 
 __all__ = ["EMOTION_PROSODY", "Prosody", "Utterance", "phones_from_events", "speak"]
 
@@ -250,6 +251,8 @@ def speak(
     ``voice`` is an eSpeak NG language voice ("sv"); ``variant`` one of its voice variants
     ("f3" for a female voice); ``prosody`` defaults to eSpeak's own settings. Text inside
     ``[[ ]]`` is read as eSpeak phoneme code, e.g. "[[l'INkY:p,IN]]" for a wrong hard k.
+    The prosody's voice quality and level are applied to the audio, whose peaks stay at or
+    below -1 dBFS (``synthesis.voice``).
     """
     if not text.strip():
         raise ValueError("nothing to speak: the text is empty")
@@ -262,6 +265,7 @@ def speak(
     samples = np.frombuffer(pcm, dtype="<i2").astype(np.int16)
     if len(samples) == 0:
         raise RuntimeError(f"eSpeak NG produced no audio for {text!r}")
+    samples = shape_voice(samples, sample_rate, tilt_db=settings.tilt_db, gain_db=settings.gain_db)
     duration = len(samples) / sample_rate
     return Utterance(
         samples=samples,

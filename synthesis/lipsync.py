@@ -82,19 +82,22 @@ def enforce_closures(tracks: FapTracks, constrictions: Sequence[Constriction]) -
     upper, lower = names.index("lower_t_midlip"), names.index("raise_b_midlip")
     jaw = names.index("open_jaw")
     labials = [c for c in constrictions if c.viseme in LIP_VISEMES]
+    # Events go to the nearest frame (half a frame early at most), not the next one.
+    half = 0.5 / tracks.fps
     held = np.zeros(len(times), dtype=bool)
     for c in labials:
-        held |= (times >= c.onset) & (times < c.release)
+        held |= (times >= c.onset - half) & (times < c.release - half)
     for c in labials:
         gap = values[:, jaw] - values[:, upper] - values[:, lower]
         target = gap.copy()
-        during = (times >= c.onset) & (times < c.release)
-        before = (times >= c.onset - _RAMP_S) & (times < c.onset) & ~held
-        after = (times >= c.release) & (times < c.release + _RAMP_S)
+        onset, release = c.onset - half, c.release - half
+        during = (times >= onset) & (times < release)
+        before = (times >= onset - _RAMP_S) & (times < onset) & ~held
+        after = (times >= release) & (times < release + _RAMP_S)
         target[during] = np.minimum(gap[during], _PRESS[c.viseme])
         target[before] = np.maximum(gap[before], _APART[c.viseme])
         # Opening: at least _OPEN on the first frame after the burst, fading into the model.
-        fade = 1.0 - (times[after] - c.release) / _RAMP_S
+        fade = 1.0 - (times[after] - release) / _RAMP_S
         target[after] = np.maximum(gap[after], _OPEN[c.viseme] * np.clip(fade * 2, 0, 1))
         change = target - gap  # split between the lips: each moves half
         values[:, upper] -= change / 2

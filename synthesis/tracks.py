@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -151,6 +151,7 @@ class SpeechFace:
     accents: list[tuple[float, float]]
     listening: np.ndarray
     settings: FaceSettings
+    voice: dict[str, Any] | None = None
 
     def document(self) -> dict[str, Any]:
         """Return the track's JSON object with the alignment, landmarks and settings in it."""
@@ -168,6 +169,8 @@ class SpeechFace:
             for c in self.constrictions
         ]
         data["face"] = self.settings.to_dict()
+        if self.voice is not None:
+            data["voice"] = self.voice
         data["listening"] = {
             "frame": np.rint(self.listening).astype(int).tolist(),
             "relax_s": self.settings.relax_s,
@@ -182,6 +185,7 @@ def utterance_track(
     fps: float = 60.0,
     seed: int = 0,
     face: FaceSettings | None = None,
+    voice_emotion: str | None = None,
 ) -> SpeechFace:
     """Make the living face for an utterance (synthetic or recorded) in ``emotion``.
 
@@ -190,6 +194,8 @@ def utterance_track(
        the expression is blended in with its onset ramp, intensity and relaxation;
     3. jaw gain, pitch-accent brows and nods, blinks, gaze, head motion, asymmetry;
     4. the lips are held closed over every labial constriction (``synthesis.lipsync``).
+
+    ``voice_emotion`` (the voice's emotion, if known) is stored in the track for the report.
     """
     from synthesis.model import load_shipped
 
@@ -214,6 +220,12 @@ def utterance_track(
         accents=accents,
         listening=rest,
         settings=settings,
+        voice=None
+        if voice_emotion is None
+        else {
+            "emotion": voice_emotion,
+            "prosody": asdict(utterance.prosody) if utterance.prosody else None,
+        },
     )
 
 

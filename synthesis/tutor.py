@@ -16,7 +16,7 @@ from __future__ import annotations
 import shutil
 import zlib
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +26,7 @@ from synthesis.manifest import write_manifest
 from synthesis.prosody import prosody_for
 from synthesis.render import encode_audio
 from synthesis.tracks import utterance_track, write_track
+from synthesis.voice import match_loudness
 
 SITUATIONS: tuple[str, ...] = ("correct", "same_mistake", "different_mistake")
 EMOTIONS: tuple[str, ...] = ("neutral", "happy", "sad", "angry")
@@ -99,6 +100,7 @@ def generate_tutor(
     progress: Callable[[int, int, str], None] | None = None,
     fps: float = TRACK_FPS,
     face: FaceSettings | None = None,
+    loudness: float | None = None,
 ) -> list[Path]:
     """Write every clip of the tutor study into ``out_dir`` and return the files written.
 
@@ -106,7 +108,9 @@ def generate_tutor(
     ``tutor_media.yaml`` is the ``media:`` section pointing at them (paths relative to it).
     Each (text, voice emotion) is synthesised once and shared by the four faces made for it;
     each face is timed on that audio's acoustic landmarks (``synthesis.tracks.utterance_track``)
-    and lives as ``face`` says (default ``FaceSettings()``: full intensity).
+    and lives as ``face`` says (default ``FaceSettings()``: full intensity). ``loudness`` (LUFS,
+    e.g. -23) sets every clip to that integrated loudness, removing loudness as a cue; by
+    default each emotion keeps its own level.
     ``progress(done, total, clip_id)`` is called after each clip. ``manifest.json`` records
     every file's SHA-256 and the settings (texts, voices, prosody, seeds, frame rate): the same
     settings give the same bytes, so two runs give identical manifests.
@@ -126,13 +130,21 @@ def generate_tutor(
             shutil.copyfile(first_audio, audio_path)
         else:
             utterance = _speak_clip(clip)
+            if loudness is not None:
+                matched = match_loudness(utterance.samples, utterance.sample_rate, loudness)
+                utterance = replace(utterance, samples=matched)
             encode_audio(utterance.samples, utterance.sample_rate, audio_path)
             spoken[key] = (utterance, audio_path)
         written.append(audio_path)
         entry = {"audio": audio_path.name}
         if clip.visual is not None:
             tracks = utterance_track(
-                utterance, emotion=clip.visual, fps=fps, seed=clip_seed(clip), face=face
+                utterance,
+                emotion=clip.visual,
+                fps=fps,
+                seed=clip_seed(clip),
+                face=face,
+                voice_emotion=clip.audio,
             )
             track_path = write_track(tracks, out / f"{clip.clip_id}.track.json")
             written.append(track_path)
@@ -141,7 +153,8 @@ def generate_tutor(
         if progress:
             progress(done, len(clips), clip.clip_id)
     written.append(write_media_yaml(media, out / "tutor_media.yaml"))
-    written.append(write_manifest(out, written, _settings(clips, fps=fps, face=face)))
+    settings = _settings(clips, fps=fps, face=face, loudness=loudness)
+    written.append(write_manifest(out, written, settings))
     return written
 
 
@@ -150,10 +163,13 @@ def clip_seed(clip: Clip) -> int:
     return zlib.crc32(clip.clip_id.encode())
 
 
-def _settings(clips: list[Clip], *, fps: float, face: FaceSettings) -> dict[str, Any]:
+def _settings(
+    clips: list[Clip], *, fps: float, face: FaceSettings, loudness: float | None
+) -> dict[str, Any]:
     """Return what made the clips, for the manifest: voices, prosody, face, texts, seeds."""
     return {
         "fps": fps,
+        "loudness_lufs": loudness,
         "face": face.to_dict(),
         "tutor_voice": TUTOR_VOICE,
         "learner_variant": LEARNER_VARIANT,

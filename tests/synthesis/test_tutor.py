@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import csv
 import itertools
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -152,3 +154,71 @@ def test_two_runs_of_generate_tutor_give_identical_manifests(
     assert verify_manifest(tmp_path / "again") == [
         "learner_correct.m4a: SHA-256 differs from the manifest"
     ]
+
+
+def test_every_labial_token_of_the_tutor_clips_is_in_sync(generated: tuple, tmp_path: Path) -> None:
+    from click.testing import CliRunner
+
+    from synthesis.cli_tutor import check_stimuli
+
+    out, _, _ = generated
+    result = CliRunner().invoke(check_stimuli, [str(out), "--out", str(tmp_path / "report")])
+    assert result.exit_code == 0, result.output
+    with (tmp_path / "report" / "tokens.csv").open() as stream:
+        tokens = list(csv.DictReader(stream))
+    by_symbol = {s: [t for t in tokens if t["symbol"] == s] for s in "p b m f v".split()}
+    # 49 clips with faces: /p/ in every reaction and the correction; /m/, /f/, /b/, /v/ too.
+    assert len(by_symbol["p"]) >= 16 * 4 and all(by_symbol[s] for s in by_symbol)
+    frame_ms = 1000 / 60
+    for token in tokens:
+        assert token["itu_detectable"] == "True", token
+        assert abs(float(token["closure_offset_ms"])) <= 20, token
+        assert abs(float(token["release_offset_ms"])) <= frame_ms, token
+    report = (tmp_path / "report" / "report.md").read_text()
+    assert "outside the detectability window: 0" in report
+
+
+def test_check_stimuli_fails_and_names_a_clip_whose_face_lags(
+    generated: tuple, tmp_path: Path
+) -> None:
+    from click.testing import CliRunner
+
+    from synthesis.cli_tutor import check_stimuli
+
+    out, _, _ = generated
+    clip = "tutor_correct_happy_happy"
+    for suffix in (".track.json", ".m4a"):
+        shutil.copyfile(out / f"{clip}{suffix}", tmp_path / f"{clip}{suffix}")
+    track = json.loads((tmp_path / f"{clip}.track.json").read_text())
+    lag = 6  # frames: the picture 100 ms behind the sound
+    track["frames"] = [track["frames"][0]] * lag + track["frames"][:-lag]
+    (tmp_path / f"{clip}.track.json").write_text(json.dumps(track))
+    result = CliRunner().invoke(check_stimuli, [str(tmp_path), "--out", str(tmp_path / "r")])
+    assert result.exit_code == 1
+    assert f"out of sync: {clip} p" in result.output
+
+
+def test_voices_move_as_the_literature_says_and_none_clips(generated: tuple) -> None:
+    from synthesis.stimulus_report import check_stimuli
+
+    out, _, _ = generated
+    report = check_stimuli(out)
+    assert {r["voice_emotion"] for r in report.voices} == set(EMOTIONS)
+    assert report.directions and all(r["agrees"] is True for r in report.directions)
+    mean = {
+        e: {
+            k: np.mean([v[k] for v in report.voices if v["voice_emotion"] == e])
+            for k in report.voices[0]
+            if k not in ("audio", "voice_emotion")
+        }
+        for e in EMOTIONS
+    }
+    for measure in ("f0_mean_hz", "f0_range_st"):
+        assert mean["angry"][measure] > mean["neutral"][measure] > mean["sad"][measure]
+        assert mean["happy"][measure] > mean["neutral"][measure]
+    assert min(mean, key=lambda e: mean[e]["rate_syl_s"]) == "sad"
+    assert max(mean, key=lambda e: mean[e]["loudness_lufs"]) == "angry"
+    assert mean["angry"]["alpha_ratio_db"] > mean["neutral"]["alpha_ratio_db"] + 3
+    assert mean["sad"]["alpha_ratio_db"] < mean["neutral"]["alpha_ratio_db"] - 3
+    for voice in report.voices:
+        assert voice["peak_dbfs"] <= -0.9, voice  # 1 dB of headroom (AAC may add a little)
