@@ -8,9 +8,11 @@ The articulatory model gives the mouth and a constant expression per emotion. On
   onset), holds the apex while speaking, and after the last phone relaxes towards
   ``relax_to x intensity`` over ``relax_s``; the browser head keeps relaxing to that pose
   while the participant answers (the track's ``listening`` pose).
-- **Jaw.** ``open_jaw`` is scaled by ``jaw_gain``: the shipped models open the jaw about
-  300 FAP units (8 mm on the browser head) for /a/, below the 10-15 mm of lower-incisor
-  lowering measured for open vowels in read speech; 1.5 brings /a/ to about 11 mm.
+- **Jaw.** ``open_jaw`` is scaled by ``jaw_gain`` (1.8): the shipped models' jaw reached
+  about 9 mm at most (FAP units x MNS 30 mm / 1024) and 8.6 px of lip opening on the head's
+  85 px mouth mid-sentence. Speech uses a half to a quarter of the jaw's maximal opening
+  (Edwards & Harris 1990, as summarised secondhand), which is 40-50 mm in adults, so the
+  largest openings of a sentence should reach about 10-25 mm; with 1.8 they reach 11-17 mm.
 - **Pitch accents** (F0 peaks on vowels, from the audio: Praat's pitch tracker) raise the
   brows briefly (Ekman 1979; Cavé et al. 1996 found brow raises aligned with F0 rises) and
   bring a small head nod; phrase ends bring a slight head turn and a nod down.
@@ -78,7 +80,7 @@ class FaceSettings:
     onset_s: float = 0.3
     relax_to: float = 0.6
     relax_s: float = 1.5
-    jaw_gain: float = 1.5
+    jaw_gain: float = 1.8
     asymmetry: float = 0.08
     accents: bool = True
     blinks: bool = True

@@ -337,6 +337,7 @@ export function createTalkingHead(container, options = {}) {
   // neutral rest) and keeps living: blinks every 2-6 s, slow head drift, a little breathing.
   function listen() {
     stopIdle();
+    lastTime = null;
     const from = { ...lastFaps };
     const to = Object.fromEntries([...FAP_NAMES, ...MOTION_NAMES].map((name) => [name, 0]));
     to.open_jaw = 20;
@@ -591,7 +592,6 @@ export function createTalkingHead(container, options = {}) {
      * keep blinking and moving slightly until the next draw, follow, load or destroy.
      */
     listen() {
-      lastTime = null;
       listen();
       return head;
     },

@@ -114,3 +114,34 @@ def test_the_same_input_gives_the_same_audio_and_alignment_whatever_came_before(
         again = speak(SENTENCE, prosody=prosody_for("angry"))
         assert again.samples.tobytes() == first.samples.tobytes()
         assert again.phones == first.phones
+
+
+def test_no_emotion_clips_and_loudness_matching_removes_the_level_cue() -> None:
+    from synthesis.voice import loudness_lufs, match_loudness, peak_dbfs
+
+    levels = {}
+    for emotion in ("neutral", "happy", "sad", "angry"):
+        utterance = speak(SENTENCE, prosody=prosody_for(emotion))
+        assert peak_dbfs(utterance.samples) <= -1.0 + 1e-3, emotion
+        levels[emotion] = loudness_lufs(utterance.samples, 22050)
+        matched = match_loudness(utterance.samples, 22050, -26.0)
+        assert loudness_lufs(matched, 22050) == pytest.approx(-26.0, abs=0.1)
+    assert max(levels, key=levels.get) == "angry" and min(levels, key=levels.get) == "sad"
+    with pytest.raises(ValueError, match="outside -60..-5"):
+        match_loudness(utterance.samples, 22050, 3.0)
+
+
+def test_the_tilt_moves_high_frequency_energy_by_its_gain() -> None:
+    from synthesis.voice import high_shelf
+
+    rng = np.random.default_rng(0)
+    noise = rng.normal(0, 1000, 22050)
+    tilted = high_shelf(noise, 22050, 6.0)
+    spectrum = lambda x: np.abs(np.fft.rfft(x)) ** 2  # noqa: E731
+    freqs = np.fft.rfftfreq(len(noise), 1 / 22050)
+    high = freqs > 4000
+    low = freqs < 200
+    gain_high = 10 * np.log10(spectrum(tilted)[high].sum() / spectrum(noise)[high].sum())
+    gain_low = 10 * np.log10(spectrum(tilted)[low].sum() / spectrum(noise)[low].sum())
+    assert gain_high == pytest.approx(6.0, abs=0.5)
+    assert gain_low == pytest.approx(0.0, abs=0.5)

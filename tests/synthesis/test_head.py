@@ -293,3 +293,47 @@ def test_frames_are_interpolated_and_clamped_to_the_track(browser: Any, site: di
     )
     assert values == pytest.approx([0, 50, 100, 200, 300, 300, 5, 0])
     page.close()
+
+
+def test_after_speaking_the_face_listens_and_keeps_living(browser: Any, site: dict) -> None:
+    page = _open_clip(browser, site, "happy")
+    result = page.evaluate(
+        """async () => {
+            const head = window.avlabHead;
+            const audio = document.getElementById('audio');
+            audio.muted = true;
+            await audio.play();
+            await new Promise((done) => setTimeout(done, 300));
+            audio.pause();
+            window.avlabPreview.stop();  // what the runner does when the clip ends
+            const shots = [];
+            for (let i = 0; i < 4; i++) {
+                await new Promise((done) => setTimeout(done, 250));
+                shots.push(head.svg.innerHTML);
+            }
+            const listening = head.listening;
+            const time = head.lastTime;
+            head.drawAt(0.5);  // any explicit draw ends the listening face
+            return { listening, time, changing: new Set(shots).size,
+                     after: head.listening, geometry: head.geometry };
+        }"""
+    )
+    assert result["listening"] and result["time"] is None
+    assert result["changing"] >= 3  # it moves: relaxing, drifting, breathing
+    assert not result["after"]
+    # A fresh head with no track listens too (e.g. during the learner's turn): a face, not a
+    # black panel.
+    pixels = page.evaluate(
+        """async () => {
+            const { createTalkingHead } = await import('/static/js/talking_head.js');
+            const face = document.getElementById('face');
+            face.replaceChildren();
+            const head = createTalkingHead(face).listen();
+            await new Promise((done) => setTimeout(done, 200));
+            return { listening: head.listening, eyes: head.geometry.eyeOpening.l };
+        }"""
+    )
+    assert pixels["listening"] and pixels["eyes"] > 5
+    skin = _count(_pixels(page), (0xEF, 0xC6, 0xA2), 12)
+    assert skin > 40000
+    page.close()
