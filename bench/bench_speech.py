@@ -16,11 +16,13 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from synthesis.espeak import speak
+from synthesis.acoustics import find_constrictions
+from synthesis.espeak import _synthesise_fresh, speak
 from synthesis.prosody import prosody_for
 from synthesis.render import encode_audio, render_video
-from synthesis.tracks import speech_track, track_to_dict, write_track
+from synthesis.tracks import speech_track, track_to_dict, utterance_track, write_track
 from synthesis.tutor import generate_tutor
+from synthesis.voice_measures import measure_voice
 
 TEXT = (
     "Nej, du gör samma fel igen. Det heter Linköping, inte Linkköping. Lyssna noga och "
@@ -52,12 +54,43 @@ def main() -> None:
     utterance = speak(TEXT, prosody=prosody_for("neutral"))
     seconds = utterance.duration
     print(f"utterance: {seconds:.2f} s of speech, {len(utterance.phones)} phones")
+
+    def fresh_speak(emotion: str) -> object:
+        _synthesise_fresh.cache_clear()  # time the real synthesis, not the memo
+        return speak(TEXT, prosody=prosody_for(emotion))
+
     for emotion in ("neutral", "sad"):
         _line(
             f"eSpeak NG synthesis + alignment ({emotion})",
-            _median_seconds(lambda e=emotion: speak(TEXT, prosody=prosody_for(e)), args.repeats),
+            _median_seconds(lambda e=emotion: fresh_speak(e), args.repeats),
             seconds,
         )
+    _line(
+        "eSpeak NG, memoised (same input again)",
+        _median_seconds(lambda: speak(TEXT, prosody=prosody_for("neutral")), args.repeats),
+        seconds,
+    )
+    _line(
+        "acoustic landmarks (stops, /f v m/)",
+        _median_seconds(
+            lambda: find_constrictions(utterance.samples, utterance.sample_rate, utterance.phones),
+            args.repeats,
+        ),
+        seconds,
+    )
+    _line(
+        "living face track (utterance_track, 60 fps)",
+        _median_seconds(lambda: utterance_track(utterance, emotion="happy"), args.repeats),
+        seconds,
+    )
+    _line(
+        "voice measures (Praat F0, LUFS, alpha ratio)",
+        _median_seconds(
+            lambda: measure_voice(utterance.samples, utterance.sample_rate, utterance.phones),
+            args.repeats,
+        ),
+        seconds,
+    )
     for fps in (60.0, 100.0):
         _line(
             f"face track, model + blinks ({fps:.0f} fps)",
@@ -85,8 +118,10 @@ def main() -> None:
             seconds,
         )
         _line(
-            "generate-tutor (53 clips)",
-            _median_seconds(lambda: generate_tutor(out / "tutor"), 1),
+            "generate-tutor (53 clips, cold)",
+            _median_seconds(
+                lambda: (_synthesise_fresh.cache_clear(), generate_tutor(out / "tutor")), 1
+            ),
         )
         if args.video:
             audio = encode_audio(utterance.samples, utterance.sample_rate, out / "v.m4a")

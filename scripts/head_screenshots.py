@@ -2,17 +2,17 @@
 
 Each emotion speaks with its own voice (eSpeak prosody and voice quality) and face, made as
 ``synthesis.tutor`` makes the clips (``utterance_track``: acoustic timing, living face).
-Poses: ``rest`` at 0.25 s (the expression's onset ramp is over), ``vowel`` at the centre of
-the /ɑː/ of "Ja", ``closure`` in the middle of the acoustic closure of the /p/ of "precis",
-``half`` the vowel pose again at 50 % intensity. Frames are rasterised from the serialised SVG
-(``HeadPage.frame_png``), 400 x 480.
+Poses: ``rest`` the face at rest with its full expression (the listening pose with
+``relax_to=1``), ``vowel`` at the centre of the /ɑː/ of "Ja", ``closure`` in the middle of
+the acoustic closure of the /p/ of "precis", ``half`` the vowel pose at 50 % intensity.
+Frames are rasterised from the serialised SVG (``HeadPage.frame_png``), 400 x 480.
 
     .venv/bin/python scripts/head_screenshots.py [OUT_DIR] [--sheet SHEET.png]
         [--sentence SENTENCE.png]
 
 ``--sheet`` writes the sixteen pictures side by side (rows: emotions; columns: the poses);
 ``--sentence`` a contact sheet of the happy line every 0.2 s (half size), with the time
-under each frame.
+over each frame.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def pose_times(face: SpeechFace) -> dict[str, float]:
     vowel = next(p for p in face.aligned if viseme_of(p.symbol) == "aa")
     closure = next(c for c in face.constrictions if c.symbol == "p")
     return {
-        "rest": 0.25,
+        "rest": -1.0,  # drawn from the listening pose, not the track
         "vowel": vowel.centre,
         "closure": (closure.onset + closure.release) / 2,
         "half": vowel.centre,
@@ -51,13 +51,19 @@ def pose_times(face: SpeechFace) -> dict[str, float]:
 def _faces(emotion: str) -> tuple[SpeechFace, SpeechFace]:
     utterance = speak(TEXT, voice=TUTOR_VOICE, prosody=prosody_for(emotion))
     seed = zlib.crc32(f"tutor_correct_{emotion}_{emotion}".encode())
-    full = utterance_track(utterance, emotion=emotion, seed=seed)
+    full = utterance_track(utterance, emotion=emotion, seed=seed, face=FaceSettings(relax_to=1))
     half = utterance_track(utterance, emotion=emotion, seed=seed, face=FaceSettings(intensity=0.5))
     return full, half
 
 
-def _sheet(pictures: list[list[bytes]], path: Path, *, scale: float = 1.0) -> None:
-    from PIL import Image
+def _sheet(
+    pictures: list[list[bytes]],
+    path: Path,
+    *,
+    scale: float = 1.0,
+    labels: list[list[str]] | None = None,
+) -> None:
+    from PIL import Image, ImageDraw
 
     width, height = (int(round(d * scale)) for d in HEAD_SIZE)
     rows, columns = len(pictures), max(len(r) for r in pictures)
@@ -66,8 +72,16 @@ def _sheet(pictures: list[list[bytes]], path: Path, *, scale: float = 1.0) -> No
         for column, png in enumerate(line):
             image = Image.open(io.BytesIO(png)).convert("RGB").resize((width, height))
             sheet.paste(image, (column * width, row * height))
+            if labels:
+                ImageDraw.Draw(sheet).text(
+                    (column * width + 6, row * height + 4), labels[row][column], fill="black"
+                )
     sheet.save(path)
     print(f"sheet {path}")
+
+
+def _rows(items: list, width: int = 8) -> list[list]:
+    return [items[i : i + width] for i in range(0, len(items), width)]
 
 
 def main() -> None:
@@ -84,23 +98,24 @@ def main() -> None:
             row = []
             for pose, seconds in pose_times(full).items():
                 head.load((half if pose == "half" else full).document())
-                head.draw_at(seconds)
+                if pose == "rest":
+                    head.draw_faps(dict(zip(full.tracks.names, full.listening, strict=True)))
+                else:
+                    head.draw_at(seconds)
                 png = head.frame_png(*HEAD_SIZE)
                 (args.out / f"{emotion}_{pose}.png").write_bytes(png)
                 row.append(png)
-                print(f"{emotion}_{pose}.png at {seconds:.3f} s")
+                print(f"{emotion}_{pose}.png" + (f" at {seconds:.3f} s" if seconds >= 0 else ""))
             rows.append(row)
             if emotion == "happy" and args.sentence is not None:
                 head.load(full.document())
+                times = [i * 0.2 for i in range(int(full.tracks.duration / 0.2) + 1)]
                 frames = []
-                t = 0.0
-                while t < full.tracks.duration:
+                for t in times:
                     head.draw_at(t)
                     frames.append(head.frame_png(*HEAD_SIZE))
-                    t += 0.2
-                _sheet(
-                    [frames[i : i + 8] for i in range(0, len(frames), 8)], args.sentence, scale=0.5
-                )
+                names = [f"{t:.1f} s" for t in times]
+                _sheet(_rows(frames), args.sentence, scale=0.5, labels=_rows(names))
     if args.sheet is not None:
         _sheet(rows, args.sheet)
 

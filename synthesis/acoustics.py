@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from synthesis.phones import Phone
-from synthesis.visemes import viseme_of
+from synthesis.visemes import viseme_or_silence
 
 # Viseme classes whose constriction is timed from the audio; the lips' classes are checked.
 LIP_VISEMES = ("PP", "FF")
@@ -107,7 +107,7 @@ def find_constrictions(
     stops: dict[int, Constriction] = {}
     others: list[tuple[int, str]] = []
     for index, phone in enumerate(phones):
-        viseme = _viseme(phone.symbol)
+        viseme = viseme_or_silence(phone.symbol)
         if viseme not in _TIMED_VISEMES:
             continue
         if _is_stop(phone.symbol):
@@ -150,13 +150,6 @@ def align_to_acoustics(
     return [Phone(p.symbol, s, e) for p, s, e in zip(phones, starts, ends, strict=True)]
 
 
-def _viseme(symbol: str) -> str:
-    try:
-        return viseme_of(symbol)
-    except ValueError:
-        return "sil"
-
-
 def _is_stop(symbol: str) -> bool:
     return symbol.lower().rstrip(":") in _STOP_SYMBOLS
 
@@ -191,7 +184,7 @@ def _stop(
     previous = phones[index - 1] if index > 0 else None
     after_pause = (
         previous is not None
-        and _viseme(previous.symbol) == "sil"
+        and viseme_or_silence(previous.symbol) == "sil"
         and (onset <= previous.start + 0.02 or release - onset > PAUSE_CLOSURE_S)
     )
     if after_pause:

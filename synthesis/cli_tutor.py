@@ -6,6 +6,21 @@ from pathlib import Path
 
 import click
 
+# Shared by the commands that make clips.
+LOUDNESS_OPTION = click.option(
+    "--loudness",
+    type=float,
+    default=None,
+    help="Set every clip to this integrated loudness in LUFS (e.g. -23, EBU R128).",
+)
+INTENSITY_OPTION = click.option(
+    "--intensity",
+    type=click.FloatRange(0, 100),
+    default=100.0,
+    show_default=True,
+    help="Expression intensity in percent (0 = neutral face, 100 = the emotion's model).",
+)
+
 
 @click.command("generate-tutor")
 @click.argument("out", type=click.Path(file_okay=False, path_type=Path))
@@ -16,19 +31,8 @@ import click
     default=None,
     help="Also render each tutor clip as a video file (headless Chromium + ffmpeg).",
 )
-@click.option(
-    "--loudness",
-    type=float,
-    default=None,
-    help="Set every clip to this integrated loudness in LUFS (e.g. -23, EBU R128).",
-)
-@click.option(
-    "--intensity",
-    type=click.FloatRange(0, 100),
-    default=100.0,
-    show_default=True,
-    help="Expression intensity of the faces in percent (0 = neutral face).",
-)
+@LOUDNESS_OPTION
+@INTENSITY_OPTION
 def generate_tutor(
     out: Path, fps: float, video: str | None, loudness: float | None, intensity: float
 ) -> None:
@@ -97,15 +101,9 @@ def render_video(track: Path, audio: Path, out: Path, fps: float, scale: float) 
 @click.option("--voice-emotion", default=None, help="The voice's emotion (default: --emotion).")
 @click.option("--variant", default=None, help="eSpeak voice variant, e.g. f3 (female).")
 @click.option("--fps", default=60.0, show_default=True, help="Frame rate of the face track.")
-@click.option(
-    "--intensity",
-    type=click.FloatRange(0, 100),
-    default=100.0,
-    show_default=True,
-    help="Expression intensity in percent (0 = neutral face, 100 = the emotion's model).",
-)
+@INTENSITY_OPTION
 @click.option("--seed", default=0, show_default=True, help="Seed of blinks, gaze and head motion.")
-@click.option("--loudness", type=float, default=None, help="Integrated loudness in LUFS.")
+@LOUDNESS_OPTION
 def make_head_clip(
     out: Path,
     text: str | None,

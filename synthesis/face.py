@@ -37,7 +37,8 @@ import numpy as np
 
 from synthesis.fap import FapTracks
 from synthesis.phones import Phone
-from synthesis.visemes import viseme_of
+from synthesis.settings import check_ranges
+from synthesis.visemes import VOWEL_VISEMES, viseme_or_silence
 
 MOTION_NAMES: tuple[str, ...] = (
     "head_pitch",
@@ -49,7 +50,6 @@ MOTION_NAMES: tuple[str, ...] = (
     "pitch_r_eyeball",
 )
 _DEGREE = np.pi / 180 * 1e5  # one degree in MPEG-4 angle units (1e-5 rad)
-_VOWEL_VISEMES = frozenset("ii ih ee ae yy oe uu uh oo aa a schwa".split())
 _PAIRED = (
     "stretch_{}_cornerlip",
     "raise_{}_cornerlip",
@@ -88,17 +88,17 @@ class FaceSettings:
     gaze: bool = True
 
     def __post_init__(self) -> None:
-        checks = {
-            "intensity": (self.intensity, 0.0, 1.0),
-            "onset_s": (self.onset_s, 0.0, 5.0),
-            "relax_to": (self.relax_to, 0.0, 1.0),
-            "relax_s": (self.relax_s, 0.0, 10.0),
-            "jaw_gain": (self.jaw_gain, 0.5, 2.5),
-            "asymmetry": (self.asymmetry, 0.0, 0.3),
-        }
-        for name, (value, low, high) in checks.items():
-            if not low <= value <= high:
-                raise ValueError(f"FaceSettings.{name}={value} is outside {low}..{high}")
+        check_ranges(
+            "FaceSettings",
+            {
+                "intensity": (self.intensity, 0.0, 1.0),
+                "onset_s": (self.onset_s, 0.0, 5.0),
+                "relax_to": (self.relax_to, 0.0, 1.0),
+                "relax_s": (self.relax_s, 0.0, 10.0),
+                "jaw_gain": (self.jaw_gain, 0.5, 2.5),
+                "asymmetry": (self.asymmetry, 0.0, 0.3),
+            },
+        )
 
     def to_dict(self) -> dict[str, float | bool]:
         """Return the settings as a plain dict (for the track file and the manifest)."""
@@ -125,7 +125,7 @@ def blend_expression(neutral: FapTracks, emotional: FapTracks, weight: np.ndarra
 
 def speech_end(phones: Sequence[Phone]) -> float:
     """Return the end of the last phone that is not silence (0 if all are silence)."""
-    spoken = [p for p in phones if _viseme(p.symbol) != "sil"]
+    spoken = [p for p in phones if viseme_or_silence(p.symbol) != "sil"]
     return spoken[-1].end if spoken else 0.0
 
 
@@ -135,7 +135,9 @@ def phrase_boundaries(phones: Sequence[Phone]) -> list[float]:
     inside = [
         p.start
         for p in phones
-        if _viseme(p.symbol) == "sil" and p.duration >= PHRASE_PAUSE_S and 0 < p.start < end
+        if viseme_or_silence(p.symbol) == "sil"
+        and p.duration >= PHRASE_PAUSE_S
+        and 0 < p.start < end
     ]
     return [*inside, end] if end > 0 else inside
 
@@ -164,7 +166,7 @@ def pitch_accents(
     semitones -= slope * times + intercept
     peaks = []
     for phone in phones:
-        if _viseme(phone.symbol) not in _VOWEL_VISEMES:
+        if viseme_or_silence(phone.symbol) not in VOWEL_VISEMES:
             continue
         inside = (times >= phone.start) & (times <= phone.end) & voiced
         if not inside.any():
@@ -297,13 +299,6 @@ def animate(
     if settings.blinks:
         animated = add_blinks(animated, blink_onsets(tracks.duration, boundaries, seed=seed))
     return animated
-
-
-def _viseme(symbol: str) -> str:
-    try:
-        return viseme_of(symbol)
-    except ValueError:
-        return "sil"
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:

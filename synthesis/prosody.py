@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from synthesis.settings import check_ranges
+
 
 @dataclass(frozen=True)
 class Prosody:
@@ -40,18 +42,18 @@ class Prosody:
     gain_db: float = 0.0
 
     def __post_init__(self) -> None:
-        checks = {
-            "pitch": (self.pitch, 0, 100),
-            "pitch_range": (self.pitch_range, 0, 100),
-            "rate": (self.rate, 80, 450),
-            "volume": (self.volume, 0, 200),
-            "word_gap": (self.word_gap, 0, 100),
-            "tilt_db": (self.tilt_db, -12, 12),
-            "gain_db": (self.gain_db, -20, 12),
-        }
-        for name, (value, low, high) in checks.items():
-            if not low <= value <= high:
-                raise ValueError(f"Prosody.{name}={value} is outside eSpeak's {low}..{high}")
+        check_ranges(
+            "Prosody",
+            {
+                "pitch": (self.pitch, 0, 100),
+                "pitch_range": (self.pitch_range, 0, 100),
+                "rate": (self.rate, 80, 450),
+                "volume": (self.volume, 0, 200),
+                "word_gap": (self.word_gap, 0, 100),
+                "tilt_db": (self.tilt_db, -12, 12),
+                "gain_db": (self.gain_db, -20, 12),
+            },
+        )
 
 
 # The neutral rate is a little below eSpeak's 175 wpm because a tutor speaks deliberately.

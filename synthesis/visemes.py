@@ -212,3 +212,18 @@ def viseme_table() -> dict[str, dict[str, str]]:
     for name, entries in DIPHTHONGS.items():
         table[name].update({symbol: "+".join(pair) for symbol, pair in entries.items()})
     return table
+
+
+# The vowel classes (what a syllable count or a pitch accent looks for).
+VOWEL_VISEMES: frozenset[str] = frozenset("ii ih ee ae yy oe uu uh oo aa a schwa".split())
+
+
+def viseme_or_silence(symbol: str) -> str:
+    """Return the viseme class of a symbol, or "sil" for one the table does not know.
+
+    For acoustic analyses that must not stop at an aligner's odd label (noise marks, "spn").
+    """
+    try:
+        return viseme_of(symbol)
+    except ValueError:
+        return "sil"

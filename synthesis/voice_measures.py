@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from synthesis.phones import Phone
-from synthesis.visemes import viseme_of
+from synthesis.visemes import VOWEL_VISEMES, viseme_or_silence
 from synthesis.voice import loudness_lufs, peak_dbfs
 
 # Banse & Scherer (1996) and Scherer (2003): direction of each measure against neutral speech
@@ -52,7 +52,6 @@ MEASURES: tuple[str, ...] = (
     "loudness_lufs",
     "alpha_ratio_db",
 )
-_VOWELS = frozenset("ii ih ee ae yy oe uu uh oo aa a schwa".split())
 
 
 @dataclass(frozen=True)
@@ -89,8 +88,8 @@ def measure_voice(samples: np.ndarray, sample_rate: int, phones: Sequence[Phone]
     if len(voiced) < 5:
         raise ValueError("too little voiced speech to measure F0")
     low, high = np.percentile(voiced, [5, 95])
-    vowels = sum(1 for p in phones if _viseme(p.symbol) in _VOWELS)
-    speech = sum(p.duration for p in phones if _viseme(p.symbol) != "sil")
+    vowels = sum(1 for p in phones if viseme_or_silence(p.symbol) in VOWEL_VISEMES)
+    speech = sum(p.duration for p in phones if viseme_or_silence(p.symbol) != "sil")
     return VoiceMeasures(
         f0_mean_hz=float(voiced.mean()),
         f0_range_st=float(12 * np.log2(high / low)),
@@ -131,13 +130,6 @@ def directions(by_emotion: dict[str, VoiceMeasures]) -> list[dict[str, object]]:
                 }
             )
     return rows
-
-
-def _viseme(symbol: str) -> str:
-    try:
-        return viseme_of(symbol)
-    except ValueError:
-        return "sil"
 
 
 def _alpha_ratio(x: np.ndarray, sample_rate: int, times: np.ndarray, voiced: np.ndarray) -> float:
