@@ -19,13 +19,23 @@ from collections.abc import Callable
 
 import numpy as np
 
+from synthesis.acoustics import Constriction
 from synthesis.articulation import VisemeParameters
 from synthesis.coarticulation import trajectory
 from synthesis.corpus import load_recordings, open_corpus
+from synthesis.face import (
+    FaceSettings,
+    animate,
+    blend_expression,
+    expression_weight,
+    speech_end,
+)
+from synthesis.lipsync import enforce_closures
 from synthesis.model import frame_times, load_shipped, segments_of, viseme_sequence
 from synthesis.phones import Phone
 from synthesis.simulator import simulate_phones, write_corpus
 from synthesis.training import train_model
+from synthesis.visemes import viseme_or_silence
 
 FPS = 60.0
 SECONDS = 10.0
@@ -89,6 +99,33 @@ def bench_synthesis(repeats: int) -> None:
         f"{'ArticulationModel.predict, 23 FAPs':<34} {took * 1e3:7.2f} ms   "
         f"real-time factor {took / SECONDS:.5f}"
     )
+    # The living face on top of two predictions (neutral and emotional): blend, motion,
+    # blinks, closures; its ratio is against one predict measured just above.
+    emotional = load_shipped("happy")
+    neutral = model.predict(phones, fps=FPS, duration=SECONDS)
+    happy = emotional.predict(phones, fps=FPS, duration=SECONDS)
+    accents = [(t, 0.5) for t in np.arange(0.4, SECONDS, 0.7)]
+    closures = _closures(phones)
+
+    def living() -> object:
+        weight = expression_weight(neutral.times, speech_end(phones), FaceSettings())
+        blended = blend_expression(neutral, happy, weight)
+        return enforce_closures(animate(blended, phones, accents=accents), closures)
+
+    face = median_seconds(living, repeats)
+    print(
+        f"{'living face layers (10 s, 30 tracks)':<34} {face * 1e3:7.2f} ms   "
+        f"ratio to one predict {face / took:5.2f}   ({len(closures)} closures)"
+    )
+
+
+def _closures(phones: list[Phone]) -> list[Constriction]:
+    """Take every /p b m/ of the simulated utterance as a constriction over its segment."""
+    return [
+        Constriction(i, p.symbol, "PP", p.start, p.end, None, False, True)
+        for i, p in enumerate(phones)
+        if viseme_or_silence(p.symbol) == "PP"
+    ]
 
 
 def bench_training(sentences: int) -> None:
