@@ -25,7 +25,8 @@ The articulatory model gives the mouth and a constant expression per emotion. On
   not symmetric; expressions are somewhat stronger on the left, Sackeim et al. 1978).
 
 Head and eye angles are MPEG-4 FAPs 48-50 and 23-26 (units of 1e-5 rad), added to the track
-after the model's 23 FAPs; the browser head draws them and an older reader ignores them.
+after the model's 23 FAPs and ``depress_chin`` (FAP 18, for AU17); the browser head draws
+them and an older reader ignores them.
 """
 
 from __future__ import annotations
@@ -58,6 +59,16 @@ _PAIRED = (
     "raise_{}_o_eyebrow",
     "squeeze_{}_eyebrow",
 )
+# Action units the prototypes need that the shipped models lack, in FAP units at full
+# intensity, added with the expression's weight: sad's chin raiser AU17 (the lower lip pushed
+# up and out, the chin boss up: a pout, which keeps sad from reading as fear while speaking)
+# and angry's lip presser AU24 (lips pressed together, thinner; with some chin tension).
+# depress_chin is MPEG-4 FAP 18 (+ = chin up), added to the track after the model's FAPs.
+EXTRA_NAMES: tuple[str, ...] = ("depress_chin",)
+EXTRA_ACTION_UNITS: dict[str, dict[str, float]] = {
+    "sad": {"raise_b_midlip": 60.0, "push_b_lip": 50.0, "depress_chin": 220.0},
+    "angry": {"lower_t_midlip": 30.0, "raise_b_midlip": 30.0, "depress_chin": 90.0},
+}
 _UPPER_LIDS = ("close_t_l_eyelid", "close_t_r_eyelid")
 _LOWER_LIDS = ("close_b_l_eyelid", "close_b_r_eyelid")
 _LID_SHUT = 1024.0
@@ -121,6 +132,16 @@ def blend_expression(neutral: FapTracks, emotional: FapTracks, weight: np.ndarra
     """Return neutral + weight x (emotional - neutral), frame by frame."""
     values = neutral.values + weight[:, None] * (emotional.values - neutral.values)
     return FapTracks(emotional.fps, emotional.names, values, emotional.emotion)
+
+
+def add_action_units(tracks: FapTracks, emotion: str, weight: np.ndarray) -> FapTracks:
+    """Return the track with EXTRA_NAMES columns and the emotion's EXTRA_ACTION_UNITS x weight."""
+    names = (*tracks.names, *[n for n in EXTRA_NAMES if n not in tracks.names])
+    values = np.zeros((len(tracks.values), len(names)))
+    values[:, : len(tracks.names)] = tracks.values
+    for name, amount in EXTRA_ACTION_UNITS.get(emotion, {}).items():
+        values[:, names.index(name)] += amount * weight
+    return FapTracks(tracks.fps, names, values, tracks.emotion)
 
 
 def speech_end(phones: Sequence[Phone]) -> float:

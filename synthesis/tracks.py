@@ -18,7 +18,9 @@ import numpy as np
 from synthesis.acoustics import Constriction, align_to_acoustics, find_constrictions
 from synthesis.espeak import Utterance
 from synthesis.face import (
+    EXTRA_ACTION_UNITS,
     FaceSettings,
+    add_action_units,
     animate,
     blend_expression,
     blink_onsets,
@@ -207,11 +209,11 @@ def utterance_track(
     emotional = load_shipped(emotion).predict(aligned, fps=fps, duration=duration)
     end = speech_end(aligned)
     weight = expression_weight(neutral.times, end, settings)
-    blended = blend_expression(neutral, emotional, weight)
+    blended = add_action_units(blend_expression(neutral, emotional, weight), emotion, weight)
     accents = pitch_accents(utterance.samples, utterance.sample_rate, aligned)
     animated = animate(blended, aligned, accents=accents, settings=settings, seed=seed)
     tracks = enforce_closures(animated, constrictions)
-    rest = _rest_pose(neutral, emotional, settings, animated.names)
+    rest = _rest_pose(neutral, emotional, emotion, settings, animated.names)
     return SpeechFace(
         tracks=tracks,
         phones=list(utterance.phones),
@@ -230,7 +232,11 @@ def utterance_track(
 
 
 def _rest_pose(
-    neutral: FapTracks, emotional: FapTracks, settings: FaceSettings, names: Sequence[str]
+    neutral: FapTracks,
+    emotional: FapTracks,
+    emotion: str,
+    settings: FaceSettings,
+    names: Sequence[str],
 ) -> np.ndarray:
     """Return the listening face: the last frame at relax_to x intensity, mouth shut."""
     weight = settings.intensity * settings.relax_to
@@ -238,6 +244,8 @@ def _rest_pose(
     full = dict(zip(neutral.names, pose, strict=True))
     for name in ("open_jaw", "lower_t_midlip", "raise_b_midlip", "raise_tongue_tip"):
         full[name] = 0.0 if name != "open_jaw" else 20.0
+    for name, amount in EXTRA_ACTION_UNITS.get(emotion, {}).items():
+        full[name] = full.get(name, 0.0) + weight * amount
     return np.array([full.get(name, 0.0) for name in names])
 
 

@@ -52,6 +52,8 @@ const COLOURS = {
 // Head and eye angles (MPEG-4 FAPs 48-50 and 23-26, units of 1e-5 rad), which tracks made by
 // synthesis.face carry after the 23 FAPs above. Pitch + = down, yaw + = towards the face's
 // left (the viewer's right), roll + = the top of the head towards the face's left.
+// FAP 18 depress_chin (MNS units, + = the chin pushed up: AU17), which synthesis.face adds.
+export const EXTRA_NAMES = ["depress_chin"];
 export const MOTION_NAMES = [
   "head_pitch", "head_yaw", "head_roll", "yaw_l_eyeball", "yaw_r_eyeball", "pitch_l_eyeball",
   "pitch_r_eyeball",
@@ -99,7 +101,7 @@ export function checkTrack(track) {
 
 /** Interpolate a track's FAP values at `seconds` (clamped to its first and last frame). */
 export function fapsAt(track, seconds) {
-  const faps = Object.fromEntries([...FAP_NAMES, ...MOTION_NAMES].map((name) => [name, 0]));
+  const faps = Object.fromEntries([...FAP_NAMES, ...EXTRA_NAMES, ...MOTION_NAMES].map((name) => [name, 0]));
   const n = track.frames.length;
   if (n === 0) return faps;
   const position = clamp(seconds * track.fps, 0, n - 1);
@@ -145,6 +147,8 @@ function mouthGeometry(f) {
   const jaw = Math.max(f.open_jaw, -40) * FAPU.MNS;
   let upper = MOUTH.y + f.lower_t_midlip * FAPU.MNS;
   let lower = MOUTH.y + jaw - f.raise_b_midlip * FAPU.MNS;
+  // How hard the lips press together (px past touching): pressed lips look thinner (AU24).
+  const press = Math.max(0, upper - lower);
   if (lower < upper) {
     // Lips pressed together (bilabial closure): they meet half way.
     const mid = (upper + lower) / 2;
@@ -166,7 +170,8 @@ function mouthGeometry(f) {
   const bunch = Math.min(0.6 * push, halfWidth - 6);
   const innerLeft = { x: left.x - bunch, y: left.y };
   const innerRight = { x: right.x + bunch, y: right.y };
-  return { jaw, upper, lower, left, right, innerLeft, innerRight, halfWidth, rounding, push };
+  return { jaw, upper, lower, left, right, innerLeft, innerRight, halfWidth, rounding, push,
+    press };
 }
 
 function eyeGeometry(f, side) {
@@ -315,6 +320,8 @@ export function createTalkingHead(container, options = {}) {
   el("path", { d: separators.join(" "), stroke: COLOURS.toothLine, "stroke-width": 0.7 },
     cavityInner);
   const cavityOutline = el("path", { fill: "none", stroke: "#7a2f33", "stroke-width": 1.2 }, headGroup);
+  const chinBoss = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 1.2,
+    "stroke-linecap": "round", opacity: 0 }, headGroup);
   const chinCrease = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 2,
     "stroke-linecap": "round" }, headGroup);
 
@@ -339,7 +346,7 @@ export function createTalkingHead(container, options = {}) {
     stopIdle();
     lastTime = null;
     const from = { ...lastFaps };
-    const to = Object.fromEntries([...FAP_NAMES, ...MOTION_NAMES].map((name) => [name, 0]));
+    const to = Object.fromEntries([...FAP_NAMES, ...EXTRA_NAMES, ...MOTION_NAMES].map((name) => [name, 0]));
     to.open_jaw = 20;
     let relaxMs = 1000;
     if (track && track.listening && Array.isArray(track.listening.frame)) {
@@ -380,7 +387,7 @@ export function createTalkingHead(container, options = {}) {
   }
 
   function drawFaps(input) {
-    const f = Object.fromEntries([...FAP_NAMES, ...MOTION_NAMES]
+    const f = Object.fromEntries([...FAP_NAMES, ...EXTRA_NAMES, ...MOTION_NAMES]
       .map((name) => [name, Number(input[name]) || 0]));
     lastFaps = f;
     const m = mouthGeometry(f);
@@ -403,16 +410,26 @@ export function createTalkingHead(container, options = {}) {
       `M 70 222 C 58 120 110 58 200 56 C 290 58 342 120 330 222 ` +
       `C 330 ${f1(300 + 0.4 * m.jaw)} 290 ${f1(chinY - 6)} 200 ${f1(chinY)} ` +
       `C 110 ${f1(chinY - 6)} 70 ${f1(300 + 0.4 * m.jaw)} 70 222 Z`);
+    // The chin raiser (AU17, depress_chin + = chin pushed up) lifts and deepens the crease
+    // under the lower lip and wrinkles the chin boss.
+    const chinUp = clamp(f.depress_chin * FAPU.MNS, 0, 12);
+    const creaseY = m.lower + 30 + 0.2 * m.jaw - 0.6 * chinUp;
     chinCrease.setAttribute("d",
-      `M 186 ${f1(m.lower + 30 + 0.2 * m.jaw)} Q 200 ${f1(m.lower + 34 + 0.2 * m.jaw)} ` +
-      `214 ${f1(m.lower + 30 + 0.2 * m.jaw)}`);
+      `M ${f1(186 - chinUp)} ${f1(creaseY)} Q 200 ${f1(creaseY + 4 + 0.3 * chinUp)} ` +
+      `${f1(214 + chinUp)} ${f1(creaseY)}`);
+    chinCrease.setAttribute("stroke-width", f1(2 + 0.15 * chinUp));
+    chinBoss.setAttribute("d",
+      `M 191 ${f1(chinY - 22)} q 3 -2 6 0 M 203 ${f1(chinY - 21)} q 3 -2 6 0 ` +
+      `M 196 ${f1(chinY - 15)} q 4 -2 8 0`);
+    chinBoss.setAttribute("opacity", f1(clamp(chinUp / 8, 0, 0.8)));
 
     // Lips: the inner contour passes through the mid-lip points; the outer one adds the lips'
     // thickness, which protrusion increases and stretching thins.
     const handle = m.halfWidth * (0.55 - 0.47 * m.rounding);
     const stretch = clamp((m.halfWidth - MOUTH.halfWidth) / MOUTH.halfWidth, -0.5, 0.5);
-    const thickUpper = 10.5 * (1 + 0.35 * m.rounding - 0.4 * Math.max(0, stretch));
-    const thickLower = 12.5 * (1 + 0.3 * m.rounding - 0.4 * Math.max(0, stretch));
+    const pressed = 1 - 0.35 * clamp(m.press / 6, 0, 1);
+    const thickUpper = 10.5 * pressed * (1 + 0.35 * m.rounding - 0.4 * Math.max(0, stretch));
+    const thickLower = 12.5 * pressed * (1 + 0.3 * m.rounding - 0.4 * Math.max(0, stretch));
     const outerL = { x: m.left.x + 3, y: m.left.y };
     const outerR = { x: m.right.x - 3, y: m.right.y };
     const top = m.upper - thickUpper;

@@ -102,3 +102,19 @@ def test_the_jaw_opens_in_the_range_measured_for_open_vowels() -> None:
     # Speech opens the jaw to a half to a quarter of its 40-50 mm maximum.
     assert 10.0 <= millimetres.max() <= 25.0
     assert np.median(millimetres) >= 7.0  # short /a/ between bilabials open less
+
+
+def test_the_prototypes_get_the_action_units_the_models_lack(utterance) -> None:
+    def face(emotion: str, intensity: float = 1.0):
+        return utterance_track(utterance, emotion=emotion, face=FaceSettings(intensity=intensity))
+
+    times = face("neutral").tracks.times
+    apex = (times > 0.5) & (times < utterance.duration - 0.6)
+    chin = {e: face(e).tracks.track("depress_chin")[apex].mean() for e in ("neutral", "sad")}
+    assert chin["neutral"] == 0 and chin["sad"] == pytest.approx(220, abs=1)  # AU17
+    half = face("sad", 0.5).tracks.track("depress_chin")[apex].mean()
+    assert half == pytest.approx(110, abs=1)
+    names = list(face("angry").tracks.names)
+    listening = dict(zip(names, face("angry").listening, strict=True))
+    gap = listening["open_jaw"] - listening["lower_t_midlip"] - listening["raise_b_midlip"]
+    assert gap < 0  # AU24: the angry face listens with its lips pressed
