@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from synthesis.cli_tutor import check_stimuli, make_head_clip
@@ -20,11 +22,17 @@ from synthesis.render import encode_audio
 from synthesis.stimulus_report import check_stimuli as check
 
 
+@pytest.mark.parametrize("snr_db", [None, 40.0])
 def test_a_recording_with_its_textgrid_drives_the_head_and_passes_the_checks(
-    tmp_path: Path,
+    tmp_path: Path, snr_db: float | None
 ) -> None:
     take = speak("Mamma och pappa bor i Linköping.", prosody=Prosody(pitch=45, rate=130))
-    wav = encode_audio(take.samples, take.sample_rate, tmp_path / "take.wav")
+    samples = take.samples
+    if snr_db is not None:  # a quiet room: white noise 40 dB below the speech
+        rms = np.sqrt(np.mean(samples.astype(float) ** 2))
+        noise = np.random.default_rng(0).normal(0, rms / 10 ** (snr_db / 20), len(samples))
+        samples = np.clip(samples + noise, -32767, 32767).astype(np.int16)
+    wav = encode_audio(samples, take.sample_rate, tmp_path / "take.wav")
     grid = tmp_path / "take.TextGrid"
     write_textgrid(take.phones, grid)
     clips = tmp_path / "clips"
