@@ -210,6 +210,29 @@ def _cell(value: Any) -> Any:
     return "" if value is None else value
 
 
+def _per_clip(tokens: list[dict[str, Any]]) -> list[str]:
+    """Return the per-clip table: tokens, the largest offsets, and whether all pass."""
+    lines = [
+        "",
+        "## Per clip",
+        "",
+        "| clip | labial tokens | largest closure offset ms | largest release offset ms | "
+        "inside the window |",
+        "|---|---|---|---|---|",
+    ]
+    clips: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for token in tokens:
+        clips[token["clip"]].append(token)
+    for clip, rows in clips.items():
+        worst = []
+        for key in ("closure_offset_ms", "release_offset_ms"):
+            values = [r[key] for r in rows if r[key] is not None]
+            worst.append(f"{max(values, key=abs):+.1f}" if values else "")
+        inside = all(r["itu_detectable"] for r in rows)
+        lines.append(f"| {clip} | {len(rows)} | {worst[0]} | {worst[1]} | {inside} |")
+    return lines
+
+
 def _markdown(report: StimulusReport, source: str) -> str:
     tokens = report.tokens
     lines = [f"# Stimulus report{': ' + source if source else ''}", ""]
@@ -246,6 +269,7 @@ def _markdown(report: StimulusReport, source: str) -> str:
                 f"| {t['clip']} | {t['symbol']} at {t['onset_s']} s | {t['closure_offset_ms']} | "
                 f"{t['release_offset_ms']} |"
             )
+    lines += _per_clip(tokens)
     if report.voices:
         lines += [
             "",
