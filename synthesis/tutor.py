@@ -16,13 +16,17 @@ from __future__ import annotations
 import shutil
 import zlib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from synthesis.espeak import Utterance, speak
+from synthesis.face import FaceSettings
+from synthesis.manifest import write_manifest
 from synthesis.prosody import prosody_for
 from synthesis.render import encode_audio
-from synthesis.tracks import speech_track, write_track
+from synthesis.tracks import utterance_track, write_track
+from synthesis.voice import match_loudness
 
 SITUATIONS: tuple[str, ...] = ("correct", "same_mistake", "different_mistake")
 EMOTIONS: tuple[str, ...] = ("neutral", "happy", "sad", "angry")
@@ -95,16 +99,25 @@ def generate_tutor(
     *,
     progress: Callable[[int, int, str], None] | None = None,
     fps: float = TRACK_FPS,
+    face: FaceSettings | None = None,
+    loudness: float | None = None,
 ) -> list[Path]:
     """Write every clip of the tutor study into ``out_dir`` and return the files written.
 
     The learner's clips are ``<id>.m4a``; the tutor's are ``<id>.track.json`` + ``<id>.m4a``;
     ``tutor_media.yaml`` is the ``media:`` section pointing at them (paths relative to it).
-    Each (text, voice emotion) is synthesised once and shared by the four faces made for it.
-    ``progress(done, total, clip_id)`` is called after each clip.
+    Each (text, voice emotion) is synthesised once and shared by the four faces made for it;
+    each face is timed on that audio's acoustic landmarks (``synthesis.tracks.utterance_track``)
+    and lives as ``face`` says (default ``FaceSettings()``: full intensity). ``loudness`` (LUFS,
+    e.g. -23) sets every clip to that integrated loudness, removing loudness as a cue; by
+    default each emotion keeps its own level.
+    ``progress(done, total, clip_id)`` is called after each clip. ``manifest.json`` records
+    every file's SHA-256 and the settings (texts, voices, prosody, seeds, frame rate): the same
+    settings give the same bytes, so two runs give identical manifests.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    face = face or FaceSettings()
     clips = tutor_clips()
     spoken: dict[tuple[str, str, str], tuple[Utterance, Path]] = {}
     written: list[Path] = []
@@ -117,17 +130,21 @@ def generate_tutor(
             shutil.copyfile(first_audio, audio_path)
         else:
             utterance = _speak_clip(clip)
+            if loudness is not None:
+                matched = match_loudness(utterance.samples, utterance.sample_rate, loudness)
+                utterance = replace(utterance, samples=matched)
             encode_audio(utterance.samples, utterance.sample_rate, audio_path)
             spoken[key] = (utterance, audio_path)
         written.append(audio_path)
         entry = {"audio": audio_path.name}
         if clip.visual is not None:
-            tracks = speech_track(
-                utterance.phones,
+            tracks = utterance_track(
+                utterance,
                 emotion=clip.visual,
-                duration=utterance.duration,
                 fps=fps,
-                seed=zlib.crc32(clip.clip_id.encode()),
+                seed=clip_seed(clip),
+                face=face,
+                voice_emotion=clip.audio,
             )
             track_path = write_track(tracks, out / f"{clip.clip_id}.track.json")
             written.append(track_path)
@@ -136,7 +153,38 @@ def generate_tutor(
         if progress:
             progress(done, len(clips), clip.clip_id)
     written.append(write_media_yaml(media, out / "tutor_media.yaml"))
+    settings = _settings(clips, fps=fps, face=face, loudness=loudness)
+    written.append(write_manifest(out, written, settings))
     return written
+
+
+def clip_seed(clip: Clip) -> int:
+    """Return the seed of a clip's face motion (blinks...): a checksum of its id, stable."""
+    return zlib.crc32(clip.clip_id.encode())
+
+
+def _settings(
+    clips: list[Clip], *, fps: float, face: FaceSettings, loudness: float | None
+) -> dict[str, Any]:
+    """Return what made the clips, for the manifest: voices, prosody, face, texts, seeds."""
+    return {
+        "fps": fps,
+        "loudness_lufs": loudness,
+        "face": face.to_dict(),
+        "tutor_voice": TUTOR_VOICE,
+        "learner_variant": LEARNER_VARIANT,
+        "prosody": {emotion: asdict(prosody_for(emotion)) for emotion in EMOTIONS},
+        "clips": {
+            clip.clip_id: {
+                "speaker": clip.speaker,
+                "text": clip.text,
+                "voice_emotion": clip.audio,
+                "face_emotion": clip.visual,
+                "seed": clip_seed(clip) if clip.visual else None,
+            }
+            for clip in clips
+        },
+    }
 
 
 def write_media_yaml(media: dict[str, dict[str, str]], path: Path) -> Path:
