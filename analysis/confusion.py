@@ -16,8 +16,8 @@ CONFUSION_COLUMNS = ["audio", "visual", "response", "count", "n", "percent", "co
 def confusion_table(
     df: pd.DataFrame,
     *,
-    audio: str = "audio",
-    visual: str = "visual",
+    audio: str | None = "audio",
+    visual: str | None = "visual",
     response: str = "response",
     context: str | None = None,
     labels: Sequence[str] | None = None,
@@ -31,14 +31,18 @@ def confusion_table(
     ----------
     df : DataFrame
         Forced-choice answers, one row per answer.
-    audio, visual, response : str
-        Column names of the audio factor, visual factor and chosen label.
+    audio, visual : str or None
+        Column names of the audio and visual factors; None for a study without that
+        channel (its column in the output is then empty).
+    response : str
+        Column of the chosen label.
     context : str, optional
         Column of the context factor: when given, one block of rows per context level.
     labels : sequence of str, optional
         Response labels in order (default: the audio levels).
     audio_levels, visual_levels, context_levels : sequence of str, optional
         Level orders (default: the column's categories, else sorted values).
+        Without ``labels`` the responses are the audio levels (the visual ones without audio).
 
     Returns
     -------
@@ -56,27 +60,37 @@ def confusion_table(
     >>> confusion_table(df, labels=["happy", "sad"])["count"].tolist()
     [1, 1]
     """
+    if audio is None and visual is None:
+        raise AnalysisInputError("confusion table: give an audio or a visual factor column")
     for column in (audio, visual, response, context):
         if column is not None and column not in df.columns:
             raise AnalysisInputError(f"confusion table: no column {column!r} in the answers")
-    a_levels = levels_of(df[audio], audio_levels)
-    v_levels = levels_of(df[visual], visual_levels)
-    r_levels = list(labels) if labels is not None else a_levels
-    dims = [(audio, a_levels), (visual, v_levels), (response, r_levels)]
+    channels = {"audio": (audio, audio_levels), "visual": (visual, visual_levels)}
+    dims: list[tuple[str, str, list[str]]] = []
     if context is not None:
-        dims.insert(0, (context, levels_of(df[context], context_levels)))
-    codes = [codes_of(df[col], lv, column=col) for col, lv in dims]
-    counts = count_cells(codes, [len(lv) for _, lv in dims])
+        dims.append(("context", context, levels_of(df[context], context_levels)))
+    for name, (column, order) in channels.items():
+        if column is not None:
+            dims.append((name, column, levels_of(df[column], order)))
+    first_channel = next(lv for name, _, lv in dims if name in channels)
+    r_levels = list(labels) if labels is not None else first_channel
+    dims.append(("response", response, r_levels))
+    codes = [codes_of(df[col], lv, column=col) for _, col, lv in dims]
+    counts = count_cells(codes, [len(lv) for _, _, lv in dims])
     n = np.broadcast_to(counts.sum(axis=-1, keepdims=True), counts.shape)
     with np.errstate(invalid="ignore", divide="ignore"):
         percent = np.where(n > 0, 100.0 * counts / np.maximum(n, 1), np.nan)
-    names = (["context"] if context is not None else []) + ["audio", "visual", "response"]
-    index = pd.MultiIndex.from_product([lv for _, lv in dims], names=names)
+    index = pd.MultiIndex.from_product([lv for _, _, lv in dims], names=[d[0] for d in dims])
     out = index.to_frame(index=False)
+    for name in ("audio", "visual"):
+        if name not in out:
+            # A study without this channel: the contract's column is there, empty.
+            out[name] = ""
+    out = out[[c for c in ("context", "audio", "visual", "response") if c in out]]
     out["count"] = counts.ravel()
     out["n"] = n.ravel()
     out["percent"] = percent.ravel()
-    out["congruent"] = out["audio"] == out["visual"]
+    out["congruent"] = (out["audio"] == out["visual"]) & (out["audio"] != "")
     out["follows"] = follows(out["audio"], out["visual"], out["response"])
     return out
 

@@ -1,41 +1,60 @@
-"""Read what the analysis needs from an experiment definition (a plain dict from YAML)."""
+"""What the analysis reads from an experiment definition: the validated core ``Definition``.
+
+The analysis does not parse YAML itself: it loads ``experiment.yaml`` with
+:func:`avlab_core.definition.load_definition` (the same validation, expansion and line-numbered
+errors as the app's import) and reads the expanded model. Every function here takes the
+``Definition`` or None (an export without a definition), so callers need not check.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from analysis.errors import AnalysisInputError
+from avlab_core.definition import (
+    Definition,
+    DefinitionError,
+    ForcedChoiceBlock,
+    PairwiseBlock,
+    QuestionnaireBlock,
+)
+from avlab_core.definition import load_definition as load_core_definition
 
 
-def load_definition(path: Path) -> dict[str, Any]:
-    """Load an experiment definition YAML file into a plain dict.
+def read_definition(path: Path) -> Definition:
+    """Load and validate an experiment definition file with the core loader.
 
     Parameters
     ----------
     path : Path
-        The ``experiment.yaml`` file.
+        The ``experiment.yaml`` file (of an export folder, usually).
 
     Returns
     -------
-    dict
-        The definition; unknown keys are kept as they are.
+    Definition
+        The validated, expanded definition.
+
+    Raises
+    ------
+    AnalysisInputError
+        When the file is not a valid definition; the message lists every problem by field
+        and line, as the import does.
 
     Examples
     --------
-    >>> load_definition(Path("examples/tutor/experiment.yaml"))["slug"]  # doctest: +SKIP
+    >>> read_definition(Path("examples/tutor/experiment.yaml")).slug  # doctest: +SKIP
     'tutor'
     """
-    from ruamel.yaml import YAML, YAMLError
-
+    path = Path(path)
     try:
-        data = YAML(typ="safe", pure=True).load(path.read_text(encoding="utf-8"))
-    except YAMLError as exc:
-        raise AnalysisInputError(f"{path.name}: not valid YAML ({exc})") from exc
-    if not isinstance(data, dict):
-        raise AnalysisInputError(f"{path.name}: expected a mapping at the top level")
-    return data
+        return load_core_definition(path.read_text(encoding="utf-8"), filename=path.name)
+    except DefinitionError as exc:
+        raise AnalysisInputError(f"{path}: not a valid experiment definition: {exc}") from exc
+
+
+# The old name, kept importable for callers of the analysis written before the core existed.
+load_definition = read_definition
 
 
 @dataclass(frozen=True)
@@ -56,117 +75,183 @@ class QuestionSpec:
     text: str = ""
 
 
-def blocks_of_kind(definition: dict[str, Any] | None, kind: str) -> list[dict[str, Any]]:
-    """Return the blocks of the definition whose ``kind`` is ``kind``, in order.
+def forced_choice_blocks(definition: Definition | None) -> list[ForcedChoiceBlock]:
+    """Return the forced-choice blocks of the definition, in order.
 
     Parameters
     ----------
-    definition : dict or None
-        The experiment definition.
-    kind : str
-        ``forced_choice``, ``pairwise`` or ``questionnaire``.
+    definition : Definition or None
 
     Returns
     -------
-    list of dict
+    list of ForcedChoiceBlock
     """
-    if not definition:
+    if definition is None:
         return []
-    blocks = definition.get("blocks") or []
-    return [b for b in blocks if isinstance(b, dict) and b.get("kind") == kind]
+    return [b for b in definition.spec.blocks if isinstance(b, ForcedChoiceBlock)]
 
 
-def factor_levels(definition: dict[str, Any] | None) -> dict[str, list[str]]:
+def pairwise_blocks(definition: Definition | None) -> list[PairwiseBlock]:
+    """Return the pairwise blocks of the definition, in order.
+
+    Parameters
+    ----------
+    definition : Definition or None
+
+    Returns
+    -------
+    list of PairwiseBlock
+    """
+    if definition is None:
+        return []
+    return [b for b in definition.spec.blocks if isinstance(b, PairwiseBlock)]
+
+
+def factor_levels(definition: Definition | None) -> dict[str, list[str]]:
     """Return the declared levels of every factor, in declared order.
 
     Parameters
     ----------
-    definition : dict or None
+    definition : Definition or None
 
     Returns
     -------
     dict of str to list of str
     """
-    factors = (definition or {}).get("factors") or {}
-    return {
-        str(name): [str(v) for v in (spec or {}).get("levels") or []]
-        for name, spec in factors.items()
-    }
+    if definition is None:
+        return {}
+    return {name: list(f.levels) for name, f in definition.spec.factors.items()}
 
 
-def choice_labels(definition: dict[str, Any] | None) -> list[str]:
+def factor_roles(definition: Definition | None) -> dict[str, str | None]:
+    """Return each declared factor's ``role`` (None where the definition gives none).
+
+    Parameters
+    ----------
+    definition : Definition or None
+
+    Returns
+    -------
+    dict of str to str or None
+    """
+    if definition is None:
+        return {}
+    return {name: f.role for name, f in definition.spec.factors.items()}
+
+
+def choice_labels(definition: Definition | None) -> list[str]:
     """Return the choice ids of the first forced-choice block, in their declared order.
 
     Parameters
     ----------
-    definition : dict or None
+    definition : Definition or None
 
     Returns
     -------
     list of str
         Empty when the definition has no forced-choice block.
     """
-    for block in blocks_of_kind(definition, "forced_choice"):
-        return [str(c["id"]) for c in block.get("choices") or [] if isinstance(c, dict)]
-    return []
+    blocks = forced_choice_blocks(definition)
+    return [c.id for c in blocks[0].choices] if blocks else []
 
 
-def pairwise_spec(definition: dict[str, Any] | None) -> PairwiseSpec | None:
+def pairwise_spec(definition: Definition | None) -> PairwiseSpec | None:
     """Return the conditions and pairs of the first pairwise block, or None.
 
     Parameters
     ----------
-    definition : dict or None
+    definition : Definition or None
 
     Returns
     -------
     PairwiseSpec or None
     """
-    for block in blocks_of_kind(definition, "pairwise"):
-        pairs = {
-            str(pair["id"]): {str(s["id"]): str(s.get("condition", "")) for s in pair["stimuli"]}
-            for pair in block.get("pairs") or []
-        }
-        conditions = [str(c) for c in block.get("conditions") or []]
-        if not conditions:
-            conditions = sorted({c for stimuli in pairs.values() for c in stimuli.values()})
-        return PairwiseSpec(
-            block=str(block.get("id", "")), conditions=tuple(conditions), pairs=pairs
-        )
-    return None
+    blocks = pairwise_blocks(definition)
+    if not blocks:
+        return None
+    block = blocks[0]
+    pairs = {pair.id: {s.id: s.condition for s in pair.stimuli} for pair in block.pairs}
+    return PairwiseSpec(block=block.id, conditions=tuple(block.conditions), pairs=pairs)
 
 
-def questions(definition: dict[str, Any] | None) -> list[QuestionSpec]:
+def questions(definition: Definition | None) -> list[QuestionSpec]:
     """Return the questions of every questionnaire block, in order.
 
     Parameters
     ----------
-    definition : dict or None
+    definition : Definition or None
 
     Returns
     -------
     list of QuestionSpec
     """
+    if definition is None:
+        return []
     return [
-        QuestionSpec(id=str(q["id"]), type=str(q.get("type", "text")), text=str(q.get("text", "")))
-        for block in blocks_of_kind(definition, "questionnaire")
-        for q in block.get("questions") or []
+        QuestionSpec(id=q.id, type=q.type, text=q.text)
+        for block in definition.spec.blocks
+        if isinstance(block, QuestionnaireBlock)
+        for q in block.questions
     ]
 
 
-def exclusion_rules(definition: dict[str, Any] | None) -> list[str]:
+def exclusion_rules(definition: Definition | None) -> list[str]:
     """Return the ``rule`` names of the definition's exclusions, in order.
 
     Parameters
     ----------
-    definition : dict or None
+    definition : Definition or None
 
     Returns
     -------
     list of str
     """
-    return [
-        str(e["rule"])
-        for e in (definition or {}).get("exclusions") or []
-        if isinstance(e, dict) and "rule" in e
-    ]
+    if definition is None:
+        return []
+    return [e.rule for e in definition.spec.exclusions]
+
+
+def spelling_key(identifier: str) -> str:
+    """Return an id with ``-`` and ``_`` made the same, for matching ids spelt either way.
+
+    Ids may use both characters; an export converted from another tool (or written by hand)
+    often swaps one for the other, and that alone must not make it unreadable.
+
+    Parameters
+    ----------
+    identifier : str
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> spelling_key("happy-bimodal") == spelling_key("happy_bimodal")
+    True
+    """
+    return identifier.replace("-", "_")
+
+
+def canonical_ids(known: list[str]) -> dict[str, str]:
+    """Map the spelling key of each known id to the id, leaving out keys two ids share.
+
+    Parameters
+    ----------
+    known : list of str
+        The definition's ids (e.g. the stimuli of a pair).
+
+    Returns
+    -------
+    dict of str to str
+        ``spelling_key(id) -> id`` for each id whose key is unique among ``known``.
+
+    Examples
+    --------
+    >>> canonical_ids(["a-b", "c_d", "c-d"])
+    {'a_b': 'a-b'}
+    """
+    keys: dict[str, list[str]] = {}
+    for identifier in known:
+        keys.setdefault(spelling_key(identifier), []).append(identifier)
+    return {key: ids[0] for key, ids in keys.items() if len(ids) == 1}

@@ -4,12 +4,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import pandas as pd
 
-from analysis.definition import choice_labels, factor_levels, load_definition, pairwise_spec
+from analysis.definition import (
+    canonical_ids,
+    choice_labels,
+    factor_levels,
+    pairwise_spec,
+    read_definition,
+    spelling_key,
+)
 from analysis.errors import AnalysisInputError
+from avlab_core.definition import Definition
 from avlab_core.export_contract import (
     ANSWER_COLUMNS,
     ANSWER_KINDS,
@@ -18,14 +25,23 @@ from avlab_core.export_contract import (
     PAIRWISE_COLUMNS,
 )
 
+# The kinds whose answers the analysis reads; rows of other kinds (a headphone check, a kind
+# added later) are kept in the frame, left out of every table and counted in the report.
+ANALYSED_KINDS = ANSWER_KINDS
+
 
 @dataclass(frozen=True)
 class Study:
-    """A validated study: one row per answer, the participants, the definition."""
+    """A validated study: one row per answer, the participants, the definition.
+
+    ``notes`` says what reading changed or left aside (ids matched across ``-``/``_``, rows of
+    kinds the analysis does not read); the report prints them.
+    """
 
     answers: pd.DataFrame
     participants: pd.DataFrame | None
-    definition: dict[str, Any] | None
+    definition: Definition | None
+    notes: tuple[str, ...] = ()
 
 
 def read_export(export_dir: Path) -> Study:
@@ -59,14 +75,17 @@ def read_export(export_dir: Path) -> Study:
     if not answers_path.is_file():
         raise AnalysisInputError(f"{export_dir}: no answers.csv in the export folder")
     definition_path = export_dir / "experiment.yaml"
-    definition = load_definition(definition_path) if definition_path.is_file() else None
-    answers = validate_answers(_read_csv(answers_path), definition)
+    definition = read_definition(definition_path) if definition_path.is_file() else None
+    notes: list[str] = []
+    answers = validate_answers(_read_csv(answers_path), definition, notes=notes)
     participants_path = export_dir / "participants.csv"
     participants = None
     if participants_path.is_file():
         participants = _read_csv(participants_path)
         check_participants(participants, answers)
-    return Study(answers=answers, participants=participants, definition=definition)
+    return Study(
+        answers=answers, participants=participants, definition=definition, notes=tuple(notes)
+    )
 
 
 def _read_csv(path: Path) -> pd.DataFrame:
@@ -78,15 +97,24 @@ def _read_csv(path: Path) -> pd.DataFrame:
         raise AnalysisInputError(f"{path.name}: not a readable UTF-8 CSV ({exc})") from exc
 
 
-def validate_answers(raw: pd.DataFrame, definition: dict[str, Any] | None) -> pd.DataFrame:
+def validate_answers(
+    raw: pd.DataFrame, definition: Definition | None, *, notes: list[str] | None = None
+) -> pd.DataFrame:
     """Check a raw answers frame (all strings) and give its columns their types.
+
+    Ids, labels and levels that match the definition's only once ``-`` and ``_`` are taken as
+    the same character are rewritten to the definition's spelling (and said so in ``notes``);
+    only a value that matches nothing is refused. Rows of kinds the analysis does not read
+    are kept and noted; extra columns are kept.
 
     Parameters
     ----------
     raw : DataFrame
         ``answers.csv`` as read with every column a string.
-    definition : dict or None
+    definition : Definition or None
         The experiment definition, used to check labels and order levels.
+    notes : list of str, optional
+        Receives one sentence per thing reading changed or left aside.
 
     Returns
     -------
@@ -96,19 +124,20 @@ def validate_answers(raw: pd.DataFrame, definition: dict[str, Any] | None) -> pd
     Raises
     ------
     AnalysisInputError
-        On a missing column, an empty study, an unknown kind, label or level.
+        On a missing column, an empty study, an unknown label, level or stimulus.
     """
+    notes = notes if notes is not None else []
     missing = [c for c in ANSWER_COLUMNS if c not in raw.columns]
     if missing:
         raise AnalysisInputError(f"answers.csv lacks the column(s) {', '.join(missing)}")
     if raw.empty:
         raise AnalysisInputError("answers.csv has no answers: the study is empty")
     df = raw.copy()
-    unknown_kinds = sorted(set(df["kind"].unique()) - set(ANSWER_KINDS))
-    if unknown_kinds:
-        raise AnalysisInputError(
-            f"answers.csv: unknown kind(s) {unknown_kinds} in column 'kind' "
-            f"(expected {ANSWER_KINDS})"
+    other_kinds = df.loc[~df["kind"].isin(ANALYSED_KINDS), "kind"].value_counts()
+    if len(other_kinds):
+        notes.append(
+            "rows of kinds the analysis does not read were left out: "
+            + ", ".join(f"{kind} ({count})" for kind, count in other_kinds.items())
         )
     empty_participant = df["participant"] == ""
     if empty_participant.any():
@@ -127,12 +156,29 @@ def validate_answers(raw: pd.DataFrame, definition: dict[str, Any] | None) -> pd
     for column in NUMERIC_COLUMNS:
         if column in df.columns:
             df[column] = _to_number(df[column], column)
-    _check_forced_choice(df, definition)
-    _check_pairwise(df, definition)
+    _check_forced_choice(df, definition, notes)
+    _check_pairwise(df, definition, notes)
     for column, levels in factor_levels(definition).items():
         if column in df.columns:
-            df[column] = _to_levels(df[column], levels, column)
+            df[column] = _to_levels(_respelt(df[column], levels, column, notes), levels, column)
     return df
+
+
+def _respelt(values: pd.Series, known: list[str], what: str, notes: list[str]) -> pd.Series:
+    """Rewrite values that match a known id only up to ``-``/``_`` to the known spelling."""
+    unknown = set(values.unique()) - set(known) - {""}
+    if not unknown:
+        return values
+    canonical = canonical_ids(known)
+    mapping = {v: canonical[spelling_key(v)] for v in unknown if spelling_key(v) in canonical}
+    if not mapping:
+        return values
+    notes.append(
+        f"{what}: {len(mapping)} value(s) spelt with '-' and '_' swapped were read as the "
+        f"definition's ids (e.g. {next(iter(sorted(mapping.items())))[0]!r} as "
+        f"{next(iter(sorted(mapping.items())))[1]!r})"
+    )
+    return values.replace(mapping)
 
 
 def _to_number(values: pd.Series, column: str) -> pd.Series:
@@ -160,10 +206,14 @@ def _to_levels(values: pd.Series, levels: list[str], column: str) -> pd.Series:
     )
 
 
-def _check_forced_choice(df: pd.DataFrame, definition: dict[str, Any] | None) -> None:
+def _check_forced_choice(df: pd.DataFrame, definition: Definition | None, notes: list[str]) -> None:
     labels = choice_labels(definition)
     if not labels:
         return
+    rows = df["kind"] == "forced_choice"
+    df.loc[rows, "response"] = _respelt(
+        df.loc[rows, "response"], labels, "forced-choice responses", notes
+    )
     responses = set(df.loc[df["kind"] == "forced_choice", "response"].unique())
     unknown = sorted(responses - set(labels))
     if unknown:
@@ -173,7 +223,7 @@ def _check_forced_choice(df: pd.DataFrame, definition: dict[str, Any] | None) ->
         )
 
 
-def _check_pairwise(df: pd.DataFrame, definition: dict[str, Any] | None) -> None:
+def _check_pairwise(df: pd.DataFrame, definition: Definition | None, notes: list[str]) -> None:
     rows = df["kind"] == "pairwise"
     if not rows.any():
         return
@@ -185,6 +235,13 @@ def _check_pairwise(df: pd.DataFrame, definition: dict[str, Any] | None) -> None
     spec = pairwise_spec(definition)
     if spec is None:
         return
+    df.loc[rows, "pair"] = _respelt(df.loc[rows, "pair"], list(spec.pairs), "pair ids", notes)
+    df.loc[rows, "trial"] = _respelt(df.loc[rows, "trial"], list(spec.pairs), "pair trials", notes)
+    stimuli = [s for ids in spec.pairs.values() for s in ids]
+    for column in ("chosen", "first", "response"):
+        df.loc[rows, column] = _respelt(
+            df.loc[rows, column], stimuli, f"pairwise column {column!r}", notes
+        )
     pairs = df.loc[rows, ["pair", "chosen"]].drop_duplicates()
     for pair, chosen in pairs.itertuples(index=False):
         if pair not in spec.pairs:

@@ -195,8 +195,58 @@ def recognition_by_participant(
     cong = congruent_answers(df, audio=audio, visual=visual, labels=labels)
     if cong.empty:
         raise InsufficientDataError("recognition: no answers to congruent stimuli")
+    return recognition_of(
+        cong, stimulus=audio, participant=participant, response=response, labels=labels
+    )
+
+
+def recognition_of(
+    df: pd.DataFrame,
+    *,
+    stimulus: str,
+    participant: str = "participant",
+    response: str = "response",
+    labels: Sequence[str],
+) -> pd.DataFrame:
+    """Compute H, Hu and pc per participant and category, the category given by one column.
+
+    Used for one channel over all answers (``stimulus`` = the face factor: was the face's
+    emotion recognised, whatever the voice did?) and, through
+    :func:`recognition_by_participant`, for the congruent stimuli.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Forced-choice answers; rows whose ``stimulus`` level is not a label are left out.
+    stimulus : str
+        Column holding the intended category.
+    participant, response : str
+        Column names.
+    labels : sequence of str
+        Choice labels, which are also the categories.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``participant, emotion, hits, stimuli, uses, total, H, Hu, pc``.
+
+    Raises
+    ------
+    InsufficientDataError
+        When no answer has a category among the labels.
+
+    Examples
+    --------
+    >>> df = pd.DataFrame({"participant": ["p"] * 3, "face": ["a", "a", "b"],
+    ...                    "response": ["a", "b", "b"]})
+    >>> recognition_of(df, stimulus="face", labels=["a", "b"])["H"].tolist()
+    [0.5, 1.0]
+    """
+    shown = df.loc[df[stimulus].astype(str).isin(list(labels))]
+    if shown.empty:
+        raise InsufficientDataError(f"recognition: no answers with a {stimulus} category")
     ids, counts = participant_matrices(
-        cong, participant=participant, stimulus=audio, response=response, labels=labels
+        shown, participant=participant, stimulus=stimulus, response=response, labels=labels
     )
     measures = unbiased_hit_rates(counts)
     out = pd.DataFrame(

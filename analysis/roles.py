@@ -1,29 +1,57 @@
-"""Decide which factor is the audio channel, the visual channel and the context."""
+"""Decide which factor plays which role: the audio and visual channels, the context, the rest.
+
+A factor's ``role`` in the definition says what it carries (README, "Factor roles"):
+``audio``/``visual`` an emotion channel, ``context`` the situation, ``speaker``/``nuisance`` a
+factor the answers are only broken down by. The command-line flags ``--audio-factor``,
+``--visual-factor``, ``--context-factor`` take precedence. Whether a channel really carries
+the response categories (its levels are among the choices) is decided by
+:mod:`analysis.support`, from the levels, not from the role alone.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
+from analysis.definition import factor_levels, factor_roles
 from analysis.errors import AnalysisInputError
+from avlab_core.definition import Definition
 
 ROLE_FLAGS = {"audio": "--audio-factor", "visual": "--visual-factor", "context": "--context-factor"}
+CHANNELS = ("audio", "visual")
 
 
 @dataclass(frozen=True)
 class Roles:
-    """Factor (column) names playing the audio, visual and context roles.
+    """Factor (column) names playing the audio, visual and context roles, and the others.
 
-    ``context`` is None for a study without a context factor.
+    ``audio``, ``visual`` or ``context`` is None when the study has no such factor (at least
+    one channel is always set); ``others`` are the remaining declared factors (speaker,
+    nuisance or without a role), in declared order, for per-level tables.
     """
 
-    audio: str
-    visual: str
+    audio: str | None = None
+    visual: str | None = None
     context: str | None = None
+    others: tuple[str, ...] = ()
+
+    def channel(self, name: str) -> str | None:
+        """Return the factor of channel ``audio`` or ``visual`` (None when absent)."""
+        return self.audio if name == "audio" else self.visual
+
+    @property
+    def channels(self) -> dict[str, str]:
+        """Return channel name -> factor for the channels the study has, audio first."""
+        return {c: f for c in CHANNELS if (f := self.channel(c)) is not None}
+
+    @property
+    def factors(self) -> list[str]:
+        """Return every factor with a role or among the others, channels first."""
+        named = [self.audio, self.visual, self.context, *self.others]
+        return [f for f in named if f is not None]
 
 
 def resolve_roles(
-    definition: dict[str, Any] | None,
+    definition: Definition | None,
     *,
     audio: str | None = None,
     visual: str | None = None,
@@ -33,7 +61,7 @@ def resolve_roles(
 
     Parameters
     ----------
-    definition : dict or None
+    definition : Definition or None
         The experiment definition, or None when the export has none.
     audio, visual, context : str, optional
         Factor names given on the command line (``--audio-factor`` ...).
@@ -45,52 +73,55 @@ def resolve_roles(
     Raises
     ------
     AnalysisInputError
-        When the audio or visual factor cannot be told, naming the flags to give; when a
-        role is declared by two factors; when a flag names a factor the definition lacks.
+        When neither channel can be told, naming the flags to give; when a role is
+        declared by two factors; when a flag names a factor the definition lacks; when one
+        factor is given two roles.
 
     Examples
     --------
     >>> resolve_roles(None, audio="voice", visual="face", context="scene")
-    Roles(audio='voice', visual='face', context='scene')
+    Roles(audio='voice', visual='face', context='scene', others=())
     """
     given = {"audio": audio, "visual": visual, "context": context}
-    factors = (definition or {}).get("factors") or {}
+    roles = factor_roles(definition)
     declared: dict[str, str] = {}
-    for name, spec in factors.items():
-        role = (spec or {}).get("role") if isinstance(spec, dict) else None
+    for name, role in roles.items():
         if role in ROLE_FLAGS:
             if role in declared:
                 raise AnalysisInputError(
                     f"the definition gives role {role!r} to two factors ({declared[role]!r} and "
                     f"{name!r}); choose one with {ROLE_FLAGS[role]}"
                 )
-            declared[role] = str(name)
+            declared[role] = name
     for role, name in given.items():
-        if name is not None and factors and name not in factors:
+        if name is not None and roles and name not in roles:
             raise AnalysisInputError(
                 f"{ROLE_FLAGS[role]} {name!r}: the definition declares no such factor "
-                f"(factors: {', '.join(map(str, factors))})"
+                f"(factors: {', '.join(roles)})"
             )
-    chosen = {role: given[role] or declared.get(role) for role in ROLE_FLAGS}
-    missing = [role for role in ("audio", "visual") if not chosen[role]]
-    if missing:
+    # A flag moves a factor to a role; the factor it displaces keeps no channel role.
+    chosen: dict[str, str | None] = {role: given[role] for role in ROLE_FLAGS}
+    for role in ROLE_FLAGS:
+        if chosen[role] is None and declared.get(role) not in given.values():
+            chosen[role] = declared.get(role)
+    if not any(chosen[c] for c in CHANNELS):
         where = (
             "there is no experiment definition"
             if definition is None
-            else ("the definition declares no factor with role " + " or ".join(map(repr, missing)))
+            else "the definition declares no factor with role 'audio' or 'visual'"
         )
         raise AnalysisInputError(
             f"cannot tell which factors are the audio, visual and context channels: {where}; "
-            "give --audio-factor NAME --visual-factor NAME and (if the study has one) "
+            "give --audio-factor NAME and/or --visual-factor NAME and (if the study has one) "
             "--context-factor NAME"
         )
-    if len({chosen["audio"], chosen["visual"], chosen["context"]} - {None}) < len(
-        [v for v in chosen.values() if v]
-    ):
+    named = [v for v in chosen.values() if v]
+    if len(set(named)) < len(named):
         raise AnalysisInputError(
             f"one factor cannot play two roles: audio={chosen['audio']!r}, "
             f"visual={chosen['visual']!r}, context={chosen['context']!r}"
         )
+    others = tuple(f for f in factor_levels(definition) if f not in named)
     return Roles(
-        audio=str(chosen["audio"]), visual=str(chosen["visual"]), context=chosen["context"]
+        audio=chosen["audio"], visual=chosen["visual"], context=chosen["context"], others=others
     )

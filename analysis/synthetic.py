@@ -2,47 +2,42 @@
 
 from __future__ import annotations
 
-import itertools
-from typing import Any
-
 import numpy as np
 import pandas as pd
 
 from analysis.definition import (
-    blocks_of_kind,
     choice_labels,
     factor_levels,
+    forced_choice_blocks,
+    pairwise_blocks,
     pairwise_spec,
     questions,
 )
 from analysis.roles import resolve_roles
+from avlab_core.definition import Definition
 from avlab_core.export_contract import ANSWER_COLUMNS, PAIRWISE_COLUMNS, PLAYBACK_COLUMNS
 
 START = np.datetime64("2026-03-02T09:00:00", "ms")
 
 
-def identification_design(definition: dict[str, Any]) -> pd.DataFrame:
-    """List the trials of the first forced-choice block as a full factorial.
+def identification_design(definition: Definition) -> pd.DataFrame:
+    """List the (non-practice) trials of the first forced-choice block, as expanded.
 
     Parameters
     ----------
-    definition : dict
+    definition : Definition
 
     Returns
     -------
     DataFrame
-        One row per trial: ``trial`` and one column per factor, in declared order.
+        One row per trial in definition order: ``trial`` and one column per factor the
+        trials set, in declared order.
     """
-    block = blocks_of_kind(definition, "forced_choice")[0]
-    levels = factor_levels(definition)
-    factors = list(block["trials"].get("factorial") or levels)
-    template = str(block["trials"].get("id", "-".join(f"{{{f}}}" for f in factors)))
-    rows = [
-        dict(zip(factors, combo, strict=True))
-        for combo in itertools.product(*(levels[f] for f in factors))
-    ]
-    design = pd.DataFrame(rows)
-    design.insert(0, "trial", [template.format(**row) for row in rows])
+    block = forced_choice_blocks(definition)[0]
+    trials = [t for t in definition.trials[block.id] if not t.practice]
+    factors = [f for f in factor_levels(definition) if any(f in t.levels for t in trials)]
+    design = pd.DataFrame([{f: t.levels.get(f, "") for f in factors} for t in trials])
+    design.insert(0, "trial", [t.id for t in trials])
     return design
 
 
@@ -75,7 +70,7 @@ def response_probabilities(
 
 
 def simulate_study(
-    definition: dict[str, Any],
+    definition: Definition,
     *,
     n_participants: int,
     rng: np.random.Generator,
@@ -85,7 +80,7 @@ def simulate_study(
 
     Parameters
     ----------
-    definition : dict
+    definition : Definition
         The experiment definition (forced-choice, pairwise and questionnaire blocks).
     n_participants : int
     rng : numpy.random.Generator
@@ -101,6 +96,10 @@ def simulate_study(
     participants : DataFrame
     """
     roles = resolve_roles(definition)
+    if roles.audio is None or roles.visual is None:
+        raise ValueError(
+            "simulate_study draws answers for designs with an audio and a visual factor"
+        )
     design = identification_design(definition)
     labels = choice_labels(definition)
     ids = np.array([f"p{i + 1:0{len(str(n_participants))}d}" for i in range(n_participants)])
@@ -118,10 +117,10 @@ def simulate_study(
         responses = np.asarray(labels)[codes]
     order = np.argsort(rng.random((n_participants, n_trials)), axis=1)
     position = np.argsort(order, axis=1)
-    fc_block = blocks_of_kind(definition, "forced_choice")[0]
+    fc_block = forced_choice_blocks(definition)[0]
     frame = {
         "participant": np.repeat(ids, n_trials),
-        "block": fc_block["id"],
+        "block": fc_block.id,
         "kind": "forced_choice",
         "trial": np.tile(design["trial"].to_numpy(), n_participants),
         "position": position.ravel(),
@@ -138,19 +137,19 @@ def simulate_study(
         parts.append(_simulate_questions(asked, ids, rng))
     answers = pd.concat(parts, ignore_index=True)
     _add_timing(answers, rng, n_trials)
-    answers.insert(0, "experiment", str(definition.get("slug", "study")))
+    answers.insert(0, "experiment", definition.slug)
     columns = [*ANSWER_COLUMNS, *factor_levels(definition), *PLAYBACK_COLUMNS, *PAIRWISE_COLUMNS]
     answers = answers.reindex(columns=columns).fillna("")
     return answers, _participants(ids, rng)
 
 
 def _simulate_pairwise(
-    definition: dict[str, Any], spec, ids: np.ndarray, rng: np.random.Generator
+    definition: Definition, spec, ids: np.ndarray, rng: np.random.Generator
 ) -> pd.DataFrame:
-    block = blocks_of_kind(definition, "pairwise")[0]
+    block = pairwise_blocks(definition)[0]
     rows = []
-    for pair in block["pairs"]:
-        stimuli = [s["id"] for s in pair["stimuli"]]
+    for pair in block.pairs:
+        stimuli = [s.id for s in pair.stimuli]
         pick = rng.integers(0, len(stimuli), size=len(ids))
         first = rng.integers(0, len(stimuli), size=len(ids))
         chosen = np.asarray(stimuli)[pick]
@@ -159,15 +158,15 @@ def _simulate_pairwise(
                 "participant": ids,
                 "block": spec.block,
                 "kind": "pairwise",
-                "trial": pair["id"],
+                "trial": pair.id,
                 "response": chosen,
-                "pair": pair["id"],
+                "pair": pair.id,
                 "first": np.asarray(stimuli)[first],
                 "chosen": chosen,
-                "chosen_condition": [spec.pairs[str(pair["id"])][c] for c in chosen],
+                "chosen_condition": [spec.pairs[pair.id][c] for c in chosen],
             }
         )
-        for factor, level in (pair.get("levels") or {}).items():
+        for factor, level in pair.levels.items():
             frame[factor] = level
         rows.append(frame)
     out = pd.concat(rows, ignore_index=True)

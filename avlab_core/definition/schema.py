@@ -93,10 +93,19 @@ DEFAULT_DEMOGRAPHICS: tuple[Question, ...] = (
 # --- factors, media ------------------------------------------------------------------------
 
 
-class Factor(_Model):
-    """A factor of the design and its levels; ``role`` tells the analysis what it is."""
+# What a factor carries, for the analysis (README "Writing a definition", "Factor roles"):
+# ``audio`` / ``visual``: the emotion (or other judged category) shown in that channel, its
+# levels named like the choices they should be answered with; ``context``: the situation the
+# target is judged in; ``speaker`` / ``nuisance``: a factor the answers are broken down by but
+# that carries no category to recognise (who speaks, which sentence, which talking head).
+FACTOR_ROLES = ("audio", "visual", "context", "speaker", "nuisance")
+FactorRole = Literal["audio", "visual", "context", "speaker", "nuisance"]
 
-    role: Literal["audio", "visual", "context"] | None = None
+
+class Factor(_Model):
+    """A factor of the design and its levels; ``role`` tells the analysis what it carries."""
+
+    role: FactorRole | None = None
     levels: tuple[Ident, ...] = Field(min_length=1)
 
 

@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from analysis.definition import load_definition  # noqa: E402
+from analysis.definition import read_definition  # noqa: E402
 from analysis.synthetic import identification_design, simulate_study  # noqa: E402
 
 PAPER = ROOT / "tests" / "data" / "paper"
@@ -61,7 +61,7 @@ def paper_responses(
 
 def paper_study(rng: np.random.Generator) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Return the answers and participants of the paper's two tests."""
-    definition = load_definition(DEFINITION)
+    definition = read_definition(DEFINITION)
     design = identification_design(definition)
     counts = pd.read_csv(PAPER / "table1_counts.csv")
     responses = paper_responses(design, counts, n_participants=N_PARTICIPANTS, rng=rng)

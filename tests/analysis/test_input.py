@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.definition import load_definition
+from analysis.definition import read_definition
 from analysis.errors import AnalysisInputError
 from analysis.exclusions import apply_exclusions
 from analysis.io import read_export
@@ -24,7 +24,7 @@ def test_read_export_types_columns(tutor_study):
     answers = tutor_study.answers
     assert list(answers["audio"].cat.categories) == ["neutral", "happy", "sad", "angry"]
     assert answers["rt_ms"].dtype.kind in "if"
-    assert tutor_study.definition["slug"] == "tutor"
+    assert tutor_study.definition.slug == "tutor"
     assert len(tutor_study.participants) == 10
 
 
@@ -231,7 +231,7 @@ def test_tiny_study_is_analysed_without_warnings(raw_answers, make_export, tmp_p
 
 def test_randomly_thinned_simulated_study_is_analysed(tmp_path, make_export):
     rng = np.random.default_rng(17)
-    definition = load_definition(EXPORT / "experiment.yaml")
+    definition = read_definition(EXPORT / "experiment.yaml")
     answers, participants = simulate_study(definition, n_participants=12, rng=rng)
     thinned = answers.loc[rng.random(len(answers)) > 0.3]
     participants["status"] = "started"

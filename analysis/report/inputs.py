@@ -1,0 +1,73 @@
+"""What every section of the report reads: the answers kept, roles, support, levels, seeds."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import pandas as pd
+
+from analysis.io import Study
+from analysis.roles import Roles
+from analysis.support import Support
+
+# One independent random stream per topic, so that a topic's random numbers do not depend
+# on which other topics ran before it.
+STREAMS = ("context", "following", "recognition", "agreement", "models", "preference", "plots")
+# Placeholder column for a channel the study does not have, where a test needs one per
+# stimulus (the stimulus is then told by the other channel alone).
+NO_CHANNEL = "__no_channel"
+
+
+def streams(seed: int) -> dict[str, np.random.Generator]:
+    """Return one seeded generator per topic of :data:`STREAMS`."""
+    children = np.random.SeedSequence(seed).spawn(len(STREAMS))
+    return {name: np.random.default_rng(s) for name, s in zip(STREAMS, children, strict=True)}
+
+
+@dataclass
+class Inputs:
+    """The answers and settings shared by the sections; ``cm`` is set by the confusion section.
+
+    ``levels`` holds the levels of every factor in the definition's order (found in the
+    answers, sorted, only for a factor the definition does not declare).
+    """
+
+    study: Study
+    kept: pd.DataFrame
+    excluded: pd.DataFrame
+    roles: Roles
+    support: Support
+    labels: list[str]
+    levels: dict[str, list[str]]
+    colors: dict[str, str]
+    rng: dict[str, np.random.Generator]
+    say: Callable[[str], None]
+    n_permutations: int
+    n_bootstrap: int
+    cm: pd.DataFrame | None = None
+    extra: dict[str, object] = field(default_factory=dict)
+
+    @cached_property
+    def fc(self) -> pd.DataFrame:
+        """Return the forced-choice answers kept, with a placeholder for a missing channel."""
+        fc = self.kept.loc[self.kept["kind"] == "forced_choice"]
+        if self.roles.audio is None or self.roles.visual is None:
+            fc = fc.assign(**{NO_CHANNEL: "-"})
+        return fc
+
+    def column(self, channel: str) -> str:
+        """Return the column of a channel, or the placeholder column when it is absent."""
+        return self.roles.channel(channel) or NO_CHANNEL
+
+    def channel_levels(self, channel: str) -> list[str]:
+        """Return a channel's levels (``["-"]`` for a channel the study does not have)."""
+        factor = self.roles.channel(channel)
+        return self.levels[factor] if factor else ["-"]
+
+    @property
+    def carriers(self) -> dict[str, str]:
+        """Return channel -> factor for the channels that carry the response categories."""
+        return {c: f for c, f in self.roles.channels.items() if c in self.support.carriers}

@@ -1,0 +1,111 @@
+"""The confusion matrix (the paper's Table 1), overall and per context level."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from analysis import confusion, plots
+from analysis.report.contract import CONTRACT, CONTRACT_CAPTIONS
+from analysis.report.inputs import Inputs
+from analysis.report.writer import Writer, drawn, slug
+
+
+def write(writer: Writer, inp: Inputs) -> None:
+    """Write the contract tables confusion.csv and confusion_by_context.csv, Table 1, a figure."""
+    fc = inp.fc
+    if fc.empty:
+        reason = nothing_left("forced_choice", inp)
+        writer.text("Identification", f"Not computed: {reason}.")
+        for name in ("confusion", "confusion_by_context"):
+            writer.skip("table", name, CONTRACT_CAPTIONS[name], reason, header=CONTRACT[name])
+        return
+    inp.say("confusion matrix")
+    roles = inp.roles
+    cells = dict(
+        audio=roles.audio,
+        visual=roles.visual,
+        labels=inp.labels,
+        audio_levels=inp.levels.get(roles.audio or ""),
+        visual_levels=inp.levels.get(roles.visual or ""),
+    )
+    cm = confusion.confusion_table(fc, **cells)
+    inp.cm = cm
+    shown = " x ".join(f"{f} ({c})" for c, f in roles.channels.items())
+    writer.text(
+        "Confusion matrix",
+        f"Responses per {shown} stimulus, collapsed over the other factors: percent (count) "
+        "of each column's n answers; bold cells are the answers matching every channel that "
+        f"carries the categories (chance {100 / len(inp.labels):.0f} %). percent is "
+        "unrounded in the CSV.",
+    )
+    writer.table("confusion", cm, CONTRACT_CAPTIONS["confusion"], show=False)
+    writer.table("confusion_table1", wide_display(cm, inp), "Confusion matrix: percent (count)")
+    writer.figure(
+        "confusion",
+        lambda: drawn((11, 4.8), plots.plot_confusion, cm, colors=inp.colors),
+        "Response distribution per stimulus.",
+    )
+    if not roles.context:
+        writer.skip(
+            "table",
+            "confusion_by_context",
+            CONTRACT_CAPTIONS["confusion_by_context"],
+            "the study has no context factor",
+            header=CONTRACT["confusion_by_context"],
+        )
+        return
+    by_ctx = confusion.confusion_table(
+        fc, context=roles.context, context_levels=inp.levels.get(roles.context), **cells
+    )
+    writer.table(
+        "confusion_by_context", by_ctx, CONTRACT_CAPTIONS["confusion_by_context"], show=False
+    )
+    with writer.folded("The confusion matrix per context level"):
+        for level, part in by_ctx.groupby("context", sort=False, observed=True):
+            writer.text(None, f"Context {level}:")
+            writer.table(
+                f"confusion_table1_{slug(level)}",
+                wide_display(part.drop(columns="context"), inp),
+                f"Confusion matrix, context {level}",
+            )
+
+
+def nothing_left(kind: str, inp: Inputs) -> str:
+    """Say why no answers of a kind are analysed: none given yet, or all excluded."""
+    given = int((inp.study.answers["kind"] == kind).sum())
+    label = kind.replace("_", "-")
+    if given == 0:
+        return f"no {label} answers in the export yet"
+    return f"all {given} {label} answers were excluded by the playback rules"
+
+
+def wide_display(cm: pd.DataFrame, inp: Inputs) -> pd.DataFrame:
+    """Lay a confusion table out as Table 1: (audio, response) rows, one column per visual.
+
+    A study with one channel gets response rows and one column per level of that channel.
+    """
+    both = bool(inp.roles.audio) and bool(inp.roles.visual)
+    if not both:
+        channel = "audio" if inp.roles.audio else "visual"
+        cm = cm.assign(audio="", visual=cm[channel])
+    percent = confusion.confusion_wide(cm, value="percent")
+    counts = confusion.confusion_wide(cm, value="count")
+    totals = confusion.column_totals(cm).set_index(["audio", "visual"])["n"]
+    carriers = inp.support.carriers
+    name = "visual" if both else ("audio" if inp.roles.audio else "visual")
+    rows = []
+    last = percent.index.get_level_values(1)[-1]
+    for (a, r), pct_row in percent.iterrows():
+        row = {"audio": a, "response": r} if both else {"response": r}
+        for v in percent.columns:
+            p, k = pct_row[v], int(counts.loc[(a, r), v])
+            cell = f"{p:.0f} ({k})" if pd.notna(p) else ""
+            shown = {"audio": a, "visual": v} if both else {name: v}
+            matched = bool(carriers) and all(shown.get(c) == r for c in carriers)
+            row[f"{name} {v}"] = f"**{cell}**" if (matched and cell) else cell
+        rows.append(row)
+        if r == last:
+            n_row = {"audio": a, "response": "n"} if both else {"response": "n"}
+            n_row.update({f"{name} {v}": str(int(totals.loc[(a, v)])) for v in percent.columns})
+            rows.append(n_row)
+    return pd.DataFrame(rows)

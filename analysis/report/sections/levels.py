@@ -1,0 +1,49 @@
+"""Answers per level of every factor (speaker, context, channels...): the breakdown tables."""
+
+from __future__ import annotations
+
+from analysis import levels
+from analysis.report.inputs import Inputs
+from analysis.report.writer import Writer, slug
+
+
+def write(writer: Writer, inp: Inputs) -> None:
+    """Write one table per factor: response shares and each carrying channel's hit rate."""
+    fc = inp.fc
+    if fc.empty:
+        return
+    carriers = inp.carriers
+    matched = ", ".join(f"the {inp.roles.channel(c)} ({c}) level" for c in carriers)
+    writer.text(
+        "Answers per factor level",
+        "For every factor of the design, the share of each response per level"
+        + (f" and the share of answers matching {matched}" if carriers else "")
+        + ". Roles: "
+        + "; ".join(_role_names(inp))
+        + ".",
+    )
+    for factor in inp.roles.factors:
+        if factor not in fc.columns:
+            continue
+        writer.table(
+            f"levels_{slug(factor)}",
+            lambda factor=factor: levels.level_table(
+                fc,
+                factor=factor,
+                labels=inp.labels,
+                levels=inp.levels.get(factor),
+                carriers=carriers,
+            ),
+            f"Answers per level of {factor}",
+        )
+
+
+def _role_names(inp: Inputs) -> list[str]:
+    roles = inp.roles
+    named = [(roles.audio, "audio channel"), (roles.visual, "visual channel")]
+    named += [(roles.context, "context")]
+    described = [f"{factor}: {what}" for factor, what in named if factor]
+    described += [
+        f"{factor}: {inp.extra.get('role_' + factor) or 'other'}" for factor in roles.others
+    ]
+    return described

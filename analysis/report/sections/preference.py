@@ -1,0 +1,74 @@
+"""Pairwise preference (the paper's Table 2): shares per pair, position, order model."""
+
+from __future__ import annotations
+
+from analysis import plots, preference
+from analysis.definition import pairwise_spec
+from analysis.report.contract import CONTRACT
+from analysis.report.inputs import Inputs
+from analysis.report.sections.confusion import nothing_left
+from analysis.report.writer import Writer, drawn
+
+OUTPUTS = (
+    ("table", "preference", "Preference per pair and condition"),
+    ("table", "preference_position", "Choice of the first-shown clip"),
+    ("table", "preference_order_model", "Order model of the preference"),
+    ("table", "preference_listeners", "Listeners as the unit: preference across pairs"),
+    ("figure", "preference", "Preference per pair"),
+)
+
+
+def write(writer: Writer, inp: Inputs) -> None:
+    """Write preference.csv (contract), position and order tables, listener test, figure."""
+    inp.say("preference")
+    pw = inp.kept.loc[inp.kept["kind"] == "pairwise"]
+    spec = pairwise_spec(inp.study.definition)
+    if pw.empty:
+        why_empty = nothing_left("pairwise", inp)
+        if spec is None:
+            reason = "the study has no pairwise block"
+        else:
+            writer.text("Preference", f"Not computed: {why_empty}.")
+            reason = why_empty
+        writer.skip("table", "preference", OUTPUTS[0][2], reason, header=CONTRACT["preference"])
+        if spec is not None:
+            for kind, name, caption in OUTPUTS[1:]:
+                if kind == "table" or writer.figures:
+                    writer.skip(kind, name, caption, reason)
+        return
+    conditions = list(spec.conditions) if spec else sorted(pw["chosen_condition"].unique())
+    pairs = [
+        p for p in (spec.pairs if spec else sorted(pw["pair"].unique())) if p in set(pw["pair"])
+    ]
+    table = preference.preference_table(pw, conditions=conditions, pairs=pairs)
+    position = preference.position_table(pw)
+    first = position.set_index("pair")
+    table["first_position_percent"] = table["pair"].map(first["percent"])
+    table["p_first_position"] = table["pair"].map(first["p"])
+    writer.text(
+        "Preference",
+        f"Choices per pair: {' vs '.join(conditions)}. Each pair's choices come from "
+        "different participants, so the exact binomial test against .5 is valid per "
+        "pair (Holm over pairs); the Wilson interval is reported (Clopper-Pearson "
+        "beside it). The first-position rate is how often the clip shown first was "
+        "chosen; with n = 10 only 0-1 or 9-10 of 10 can reach p < .05.",
+    )
+    writer.table("preference", table, OUTPUTS[0][2])
+    writer.table("preference_position", position, OUTPUTS[1][2])
+    target = conditions[0]
+    if len(conditions) == 2 and {"first", "chosen"} <= set(pw.columns):
+        writer.table(
+            "preference_order_model",
+            lambda: preference.order_model(pw, target=target),
+            f"logit P({target}) = b0 + b1 x order (order +.5: {target} shown first)",
+        )
+    writer.table(
+        "preference_listeners",
+        lambda: preference.listener_preference(pw, target=target),
+        f"Listeners as the unit: share of pairs where {target} was chosen, sign test",
+    )
+    writer.figure(
+        "preference",
+        lambda: drawn((7, 3), plots.plot_preference, table, condition=target),
+        f"Preference for the {target} clip (Table 2).",
+    )

@@ -1,0 +1,186 @@
+"""Recognition: congruent stimuli, and each channel that carries the categories over all answers.
+
+Hit rate H, Wagner's Hu against its chance pc, d', accuracy and Cohen's kappa; Fleiss' kappa
+between listeners.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from analysis import agreement, plots, recognition
+from analysis.report.inputs import Inputs
+from analysis.report.writer import Writer, drawn
+from analysis.support import CHANNEL_NAMES
+
+CONGRUENT = "Recognition of congruent stimuli"
+OUTPUTS = (
+    ("table", "recognition", "Recognition of congruent stimuli per emotion"),
+    ("table", "recognition_participants", "Recognition per participant"),
+    ("figure", "hu_vs_chance", "Unbiased hit rate against chance per emotion"),
+)
+METHOD = (
+    "Raw hit rate H and Wagner's (1993) unbiased hit rate Hu = hits^2 / (stimuli x "
+    "uses), with its chance pc = (stimuli / N)(uses / N) per participant; Hu is "
+    "tested against pc by a paired t-test on arcsine-square-root values across "
+    "participants, Holm-corrected over emotions (Wilcoxon signed-rank p beside it, "
+    "exact when there are no ties). Chance for H is 1/{k}. d' one-vs-rest uses the "
+    "log-linear correction."
+)
+
+
+def write(writer: Writer, inp: Inputs) -> None:
+    """Write congruent recognition, per-channel recognition, agreement and Fleiss' kappa."""
+    fc, roles, labels = inp.fc, inp.roles, inp.labels
+    if fc.empty:
+        return
+    if not inp.support.supports("recognition"):
+        writer.left_out("Recognition", "recognition", inp.support.left_out["recognition"])
+        return
+    inp.say("recognition")
+    agreements: list[pd.DataFrame] = []
+    if inp.support.supports("congruent_recognition"):
+        writer.text(CONGRUENT, METHOD.format(k=len(labels)))
+        cong = recognition.congruent_answers(
+            fc, audio=roles.audio, visual=roles.visual, labels=labels
+        )
+        if cong.empty:
+            for kind, name, caption in OUTPUTS:
+                if kind == "table" or writer.figures:
+                    writer.skip(kind, name, caption, "no answers to congruent stimuli yet")
+            writer.skip(
+                "table", "agreement: congruent", "Agreement", "no answers to congruent stimuli yet"
+            )
+        else:
+            _recognition_tables(writer, inp, cong, roles.audio, "", "congruent stimuli")
+            agreements.append(_agreement(writer, cong, roles.audio, labels, "congruent stimuli"))
+    else:
+        writer.left_out(
+            CONGRUENT, "congruent recognition", inp.support.left_out["congruent_recognition"]
+        )
+    writer.text(
+        "Recognition per channel",
+        "Each channel that carries the response categories, over all answers: was the "
+        "category shown in that channel chosen, whatever the other channel showed? "
+        + METHOD.format(k=len(labels)),
+    )
+    for channel, factor in inp.carriers.items():
+        over = f"all answers, intended = {CHANNEL_NAMES[channel]} ({factor})"
+        shown = fc.loc[fc[factor].astype(str).isin(labels)]
+        _recognition_tables(writer, inp, shown, factor, f"_{channel}", over)
+        agreements.append(_agreement(writer, shown, factor, labels, over))
+    for channel in ("audio", "visual"):
+        if channel not in inp.support.carriers:
+            writer.text(None, f"No {channel} recognition: {_why(inp, channel)}.")
+    computed = [a for a in agreements if a is not None]
+    if computed:
+        writer.text(
+            None,
+            "Accuracy and chance-corrected agreement between intended category and answer "
+            "(Cohen's kappa), over the congruent stimuli and over all answers per channel.",
+        )
+        writer.table(
+            "agreement",
+            pd.concat(computed, ignore_index=True),
+            "Overall accuracy and agreement",
+        )
+    _fleiss(writer, inp)
+
+
+def _why(inp: Inputs, channel: str) -> str:
+    factor = inp.roles.channel(channel)
+    if factor is None:
+        return f"the study has no {channel} factor"
+    return (
+        f"the {channel} factor {factor!r} has levels {inp.levels.get(factor)} and none is a "
+        "response choice"
+    )
+
+
+def _recognition_tables(
+    writer: Writer, inp: Inputs, answers: pd.DataFrame, stimulus: str, suffix: str, over: str
+) -> None:
+    labels = inp.labels
+    by_p = writer.compute(
+        "table",
+        f"recognition{suffix}_participants",
+        "Recognition per participant",
+        lambda: recognition.recognition_of(answers, stimulus=stimulus, labels=labels),
+    )
+    if by_p is None:
+        return
+    _, pooled = recognition.participant_matrices(
+        answers.assign(_all="all"),
+        participant="_all",
+        stimulus=stimulus,
+        response="response",
+        labels=labels,
+    )
+    table = writer.table(
+        f"recognition{suffix}",
+        lambda: recognition.recognition_table(by_p, pooled[0], labels),
+        f"Recognition per emotion ({over})",
+    )
+    if table is not None and table["p"].isna().all():
+        writer.skip(
+            "columns",
+            f"recognition{suffix}: t, p, p_wilcoxon, p_holm",
+            "Tests of Hu against chance",
+            "one participant so far"
+            if table["participants"].max() < 2
+            else "Hu - pc does not vary between the participants",
+        )
+    writer.table(
+        f"recognition{suffix}_participants", by_p, "Recognition per participant", show=False
+    )
+    writer.figure(
+        f"hu_vs_chance{suffix}",
+        lambda: drawn((7, 4), plots.plot_hu, by_p, colors=inp.colors),
+        f"Unbiased hit rate against chance per emotion ({over}).",
+    )
+
+
+def _agreement(
+    writer: Writer, answers: pd.DataFrame, stimulus: str, labels: list[str], over: str
+) -> pd.DataFrame | None:
+    _, pooled = recognition.participant_matrices(
+        answers.assign(_all="all"),
+        participant="_all",
+        stimulus=stimulus,
+        response="response",
+        labels=labels,
+    )
+    table = writer.compute(
+        "table",
+        f"agreement: {over}",
+        f"Agreement ({over})",
+        lambda: recognition.agreement_table(pooled[0]),
+    )
+    return None if table is None else table.assign(over=over)[["over", *table.columns]]
+
+
+def _fleiss(writer: Writer, inp: Inputs) -> None:
+    fc, roles = inp.fc, inp.roles
+    everything = pd.Series(True, index=fc.index)
+    if inp.support.both_channels:
+        congruent = fc[roles.audio].astype(str) == fc[roles.visual].astype(str)
+        subsets = {"congruent": congruent, "incongruent": ~congruent, "all": everything}
+    else:
+        subsets = {"all": everything}
+    writer.text(
+        None,
+        "Fleiss' kappa treats the listeners as raters of the trials "
+        "(95 % percentile bootstrap over trials).",
+    )
+    writer.table(
+        "fleiss_kappa",
+        lambda: agreement.fleiss_table(
+            fc,
+            item="trial",
+            labels=inp.labels,
+            n_bootstrap=inp.n_bootstrap,
+            rng=inp.rng["agreement"],
+            subsets=subsets,
+        ),
+        "Agreement between listeners (Fleiss' kappa)",
+    )
