@@ -96,20 +96,17 @@ def simulate_study(
     participants : DataFrame
     """
     roles = resolve_roles(definition)
-    if roles.audio is None or roles.visual is None:
-        raise ValueError(
-            "simulate_study draws answers for designs with an audio and a visual factor"
-        )
     design = identification_design(definition)
     labels = choice_labels(definition)
     ids = np.array([f"p{i + 1:0{len(str(n_participants))}d}" for i in range(n_participants)])
     n_trials = len(design)
     if responses is None:
+        # A channel the design lacks (or one that carries no category) matches no label.
+        none = pd.Series("", index=design.index)
+        voices = design[roles.audio] if roles.audio else none
+        faces = design[roles.visual] if roles.visual else none
         probs = np.stack(
-            [
-                response_probabilities(labels, a, v)
-                for a, v in zip(design[roles.audio], design[roles.visual], strict=True)
-            ]
+            [response_probabilities(labels, a, v) for a, v in zip(voices, faces, strict=True)]
         )
         cumulative = probs.cumsum(axis=1)
         draws = rng.random((n_participants, n_trials, 1))
@@ -139,7 +136,7 @@ def simulate_study(
     _add_timing(answers, rng, n_trials)
     answers.insert(0, "experiment", definition.slug)
     columns = [*ANSWER_COLUMNS, *factor_levels(definition), *PLAYBACK_COLUMNS, *PAIRWISE_COLUMNS]
-    answers = answers.reindex(columns=columns).fillna("")
+    answers = answers.reindex(columns=columns).astype(object).fillna("")
     return answers, _participants(ids, rng)
 
 

@@ -239,3 +239,40 @@ def test_randomly_thinned_simulated_study_is_analysed(tmp_path, make_export):
     analyze_export(export, tmp_path / "out", n_permutations=49, n_bootstrap=49, figures=False)
     cm = pd.read_csv(tmp_path / "out" / "tables" / "confusion.csv")
     assert cm["count"].sum() == (thinned["kind"] == "forced_choice").sum()
+
+
+def test_ids_spelt_with_dashes_for_underscores_are_read_as_the_definitions(
+    raw_answers, make_export, tmp_path
+):
+    pairwise = raw_answers["kind"] == "pairwise"
+    for column in ("chosen", "first", "response"):
+        raw_answers.loc[pairwise, column] = raw_answers.loc[pairwise, column].str.replace("_", "-")
+    fc = raw_answers["kind"] == "forced_choice"
+    raw_answers.loc[fc, "situation"] = raw_answers.loc[fc, "situation"].str.replace("_", "-")
+    study = read_export(make_export(raw_answers))
+    assert set(study.answers.loc[pairwise, "chosen"]) <= {
+        f"{e}_{c}" for e in ("happy", "angry", "sad") for c in ("bimodal", "unimodal")
+    }
+    assert list(study.answers["situation"].cat.categories) == [
+        "correct",
+        "same_mistake",
+        "different_mistake",
+    ]
+    assert any("'-' and '_' swapped" in note and "chosen" in note for note in study.notes)
+    out = tmp_path / "out"
+    analyze_export(
+        make_export(raw_answers, name="again"),
+        out,
+        figures=False,
+        n_permutations=19,
+        n_bootstrap=19,
+    )
+    preference = pd.read_csv(out / "tables" / "preference.csv")
+    assert preference.loc[preference["condition"] == "bimodal", "count"].tolist() == [2, 9, 5]
+    counts = pd.read_csv(out / "tables" / "context_counts.csv")
+    assert list(dict.fromkeys(counts["context"])) == [
+        "correct",
+        "same_mistake",
+        "different_mistake",
+    ]
+    assert "swapped" in (out / "report.html").read_text(encoding="utf-8")

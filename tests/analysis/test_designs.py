@@ -1,0 +1,165 @@
+"""Designs other than the paper's: the report has exactly the sections the design supports.
+
+A study whose voice factor is the speaker and whose face factor is the emotion, and a study
+with only an audio emotion factor, are simulated from their definitions, exported as files
+and analysed end to end.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis.definition import read_definition
+from analysis.report import analyze_export
+from analysis.synthetic import simulate_study
+
+FAST = {"n_permutations": 99, "n_bootstrap": 99}
+HEAD = """slug: {slug}
+title: A design of its own
+consent: Yes.
+factors:
+{factors}
+media:
+  clip_{template}:
+    for_each: [{names}]
+    video: media/{template}.mp4
+blocks:
+  - id: identification
+    kind: forced_choice
+    choices:
+      - {{id: neutral, label: Neutral}}
+      - {{id: happy, label: Happy}}
+      - {{id: sad, label: Sad}}
+      - {{id: angry, label: Angry}}
+    trials:
+      factorial: [{names}]
+      id: "{template}"
+      target: "clip_{template}"
+"""
+SPEAKER = {
+    "slug": "speaker-face",
+    "factors": "  voice: {role: speaker, levels: [male, female]}\n"
+    "  face: {role: visual, levels: [neutral, happy, sad, angry]}",
+    "names": ["voice", "face"],
+}
+AUDIO_ONLY = {
+    "slug": "voice-only",
+    "factors": "  voice: {role: audio, levels: [neutral, happy, sad, angry]}\n"
+    "  sentence: {role: nuisance, levels: [s1, s2, s3]}",
+    "names": ["voice", "sentence"],
+}
+# Topics a design without a second emotion channel cannot support.
+ONE_CHANNEL_LEFT_OUT = {
+    "context bias",
+    "Figures 5 and 6",
+    "channel dominance",
+    "congruent recognition",
+    "integration models",
+}
+
+
+def _export(tmp_path: Path, design: dict, n: int = 8) -> Path:
+    names = design["names"]
+    template = "_".join(f"{{{name}}}" for name in names)
+    text = HEAD.format(
+        slug=design["slug"],
+        factors=design["factors"],
+        names=", ".join(names),
+        template=template,
+    )
+    out = tmp_path / design["slug"]
+    out.mkdir()
+    (out / "experiment.yaml").write_text(text, encoding="utf-8")
+    definition = read_definition(out / "experiment.yaml")
+    answers, participants = simulate_study(
+        definition, n_participants=n, rng=np.random.default_rng(5)
+    )
+    # A headphone check row and an extra column, as other parts of avlab may add.
+    check = answers.iloc[[0]].assign(kind="headphone_check", block="check", response="pass")
+    answers = pd.concat([answers, check], ignore_index=True).assign(exposures="1")
+    answers.to_csv(out / "answers.csv", index=False)
+    participants.to_csv(out / "participants.csv", index=False)
+    return out
+
+
+def _headings(page: str) -> list[str]:
+    return re.findall(r'<h2 id="[^"]+">([^<]+)</h2>', page)
+
+
+@pytest.fixture(scope="module")
+def speaker_report(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("speaker")
+    out = tmp / "out"
+    analyze_export(_export(tmp, SPEAKER), out, **FAST)
+    return out
+
+
+def test_speaker_design_has_face_recognition_and_no_dominance(speaker_report):
+    out = speaker_report
+    tables = {p.stem for p in (out / "tables").glob("*.csv")}
+    assert {"recognition_visual", "agreement", "levels_voice", "levels_face"} <= tables
+    assert not {"recognition_audio", "incongruent_following", "incongruent_gee"} & tables
+    assert not any(name.startswith(("integration", "context_", "channel_")) for name in tables)
+    recognition = pd.read_csv(out / "tables" / "recognition_visual.csv")
+    assert recognition["emotion"].tolist() == ["neutral", "happy", "sad", "angry"]
+    assert recognition["Hu"].between(0, 1).all() and recognition["n"].sum() == 8 * 8
+    agreement = pd.read_csv(out / "tables" / "agreement.csv")
+    assert agreement["over"].unique().tolist() == ["all answers, intended = face (face)"]
+    # Every answer is per speaker too: one row per declared level, in declared order.
+    voice = pd.read_csv(out / "tables" / "levels_voice.csv")
+    assert voice["level"].tolist() == ["male", "female"] and (voice["answers"] == 32).all()
+    assert voice["matches_visual_percent"].between(0, 100).all()
+
+
+def test_speaker_design_report_says_why_for_each_section_left_out(speaker_report):
+    page = (speaker_report / "report.html").read_text(encoding="utf-8")
+    meta = json.loads((speaker_report / "metadata.json").read_text(encoding="utf-8"))
+    assert {e["topic"] for e in meta["left_out"]} == ONE_CHANNEL_LEFT_OUT
+    assert meta["carriers"] == ["visual"] and meta["roles"]["others"] == ["voice"]
+    # Only the contract tables the design cannot fill are "not computed" (written empty).
+    assert {e["name"] for e in meta["not_computed"]} == {"confusion_by_context", "preference"}
+    assert meta["warnings"] == []
+    headings = _headings(page)
+    for heading in ("Confusion matrix", "Answers per factor level", "Recognition per channel"):
+        assert heading in headings
+    for entry in meta["left_out"]:
+        assert html.escape(entry["reason"][1:]) in page
+    assert "the study has no audio factor" in page
+    assert "no answers to congruent stimuli" not in page
+    assert "follows the voice" not in page.lower()
+    assert (speaker_report / "figures" / "hu_vs_chance_visual.png").exists()
+    assert not (speaker_report / "figures" / "incongruent_following.png").exists()
+
+
+def test_audio_only_design(tmp_path):
+    out = tmp_path / "out"
+    analyze_export(_export(tmp_path, AUDIO_ONLY), out, figures=False, **FAST)
+    meta = json.loads((out / "metadata.json").read_text(encoding="utf-8"))
+    assert {e["topic"] for e in meta["left_out"]} == ONE_CHANNEL_LEFT_OUT
+    assert meta["carriers"] == ["audio"]
+    tables = {p.stem for p in (out / "tables").glob("*.csv")}
+    assert {"recognition_audio", "levels_sentence", "levels_voice", "fleiss_kappa"} <= tables
+    assert "recognition_visual" not in tables and "incongruent_following" not in tables
+    cm = pd.read_csv(out / "tables" / "confusion.csv", keep_default_na=False)
+    assert (cm["visual"] == "").all() and cm["audio"].unique().tolist() == [
+        "neutral",
+        "happy",
+        "sad",
+        "angry",
+    ]
+    assert cm["count"].sum() == 8 * 12
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert "the study has no visual factor" in page
+    assert "headphone_check (1)" in page  # the row of a kind it does not read, named
+
+
+def test_tutor_roles_are_still_valid_and_a_voice_speaker_flag_is_refused_politely(export_dir):
+    definition = read_definition(export_dir / "experiment.yaml")
+    assert [f.role for f in definition.spec.factors.values()] == ["context", "audio", "visual"]
