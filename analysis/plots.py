@@ -15,6 +15,9 @@ KNOWN_EMOTIONS = {"neutral": "#BBBBBB", "happy": "#CCBB44", "sad": "#4477AA", "a
 SPARE_COLOURS = ["#228833", "#66CCEE", "#AA3377", "#000000"]
 CHANNEL_COLOURS = {"pV": "#AA3377", "pA": "#228833", "pO": "#DDDDDD"}
 CHANNEL_NAMES = {"pV": "follows face", "pA": "follows voice", "pO": "neither"}
+# Context levels (Tol's "muted" scheme): apart from the emotion colours, since the bars of
+# Figure 4 are contexts within each response.
+CONTEXT_COLOURS = ["#332288", "#88CCEE", "#117733", "#DDCC77", "#CC6677", "#AA4499"]
 
 
 def emotion_colors(labels: Sequence[str]) -> dict[str, str]:
@@ -53,6 +56,7 @@ def _grouped_bars(
     colors: Mapping[str, str],
     *,
     marked=lambda group, label: False,
+    title: str = "response",
 ) -> dict[str, np.ndarray]:
     """Draw one bar per label within each group; return the bars' x positions per label."""
     width = 0.8 / len(labels)
@@ -75,7 +79,7 @@ def _grouped_bars(
     handles = [Patch(facecolor=colors[label], label=label) for label in labels]
     ax.legend(
         handles=handles,
-        title="response",
+        title=title,
         frameon=False,
         loc="upper left",
         bbox_to_anchor=(1.0, 1.0),
@@ -167,15 +171,18 @@ def plot_context_bias(
     critical: float = 1.96,
     ax=None,
 ):
-    """Draw response totals per context level as grouped bars (the paper's Figure 4).
+    """Draw response totals per emotion, one bar per context level (the paper's Figure 4).
 
-    A ``+`` or ``-`` above a bar marks an adjusted residual beyond ``critical``.
+    As in the paper, the groups are the responses ("tot-happy", "tot-angry"...) and within
+    each group one bar per context level in the definition's order (situation 1, 2, 3). A
+    ``+`` or ``-`` above a bar marks an adjusted residual beyond ``critical``.
 
     Parameters
     ----------
     counts : DataFrame
         Output of :func:`analysis.context.context_counts`.
     colors : mapping of str to str, optional
+        Colour per context level (default: a colour-blind-safe sequence).
     critical : float
         Residual threshold (1.96; 2.87 is Bonferroni over 12 cells).
     ax : matplotlib Axes, optional
@@ -186,13 +193,18 @@ def plot_context_bias(
     """
     ax = _axes(ax)
     contexts, labels = _ordered(counts["context"]), _ordered(counts["response"])
-    colors = colors or emotion_colors(labels)
+    colors = colors or dict(zip(contexts, CONTEXT_COLOURS * len(contexts), strict=False))
     data = counts.set_index(["context", "response"])
     positions = _grouped_bars(
-        ax, contexts, labels, lambda c, r: int(data.loc[(c, r), "count"]), colors
+        ax,
+        labels,
+        contexts,
+        lambda r, c: int(data.loc[(c, r), "count"]),
+        colors,
+        title="context",
     )
-    for r, xs in positions.items():
-        for xi, c in zip(xs, contexts, strict=True):
+    for c, xs in positions.items():
+        for xi, r in zip(xs, labels, strict=True):
             res = data.loc[(c, r), "adjusted_residual"]
             if pd.notna(res) and abs(res) > critical:
                 sign = "+" if res > 0 else "\u2212"
@@ -205,10 +217,14 @@ def plot_context_bias(
                     fontsize=12,
                     fontweight="bold",
                 )
-    ax.set_xticks(np.arange(len(contexts)), [c.replace("_", " ") for c in contexts])
+    ax.set_xticks(np.arange(len(labels)), [f"tot-{r}" for r in labels])
     ax.set_ylabel("responses (count)")
-    ax.set_xlabel("context")
-    ax.set_title(f"Responses per context (+/\u2212: adjusted residual beyond \u00b1{critical})")
+    ax.set_xlabel("response")
+    ax.set_title(
+        f"Total responses per emotion in each context (+/\u2212: adjusted residual "
+        f"beyond \u00b1{critical})",
+        fontsize=10,
+    )
     return ax
 
 
