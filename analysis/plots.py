@@ -476,3 +476,94 @@ def plot_preference(
     ax.set_title(f"Preference for the {condition} clip (Wilson 95 % CI)")
     ax.spines[["top", "right"]].set_visible(False)
     return ax
+
+
+def plot_difference_heatmap(
+    comparison: pd.DataFrame, *, alpha: float = 0.05, limit: float | None = None, ax=None
+):
+    """Draw the change in percent (run B - run A) of every confusion cell as a heatmap.
+
+    Rows are (audio, response), columns the visual levels, as in the paper's Table 1 (a
+    study with one channel: rows are responses, columns that channel's levels). Cells whose
+    Holm-corrected p is below ``alpha`` are outlined and starred.
+
+    Parameters
+    ----------
+    comparison : DataFrame
+        Output of :func:`analysis.compare.compare_confusion`.
+    alpha : float
+    limit : float, optional
+        Colour scale +/- limit in percent points (default: the largest absolute change, at
+        least 10).
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax, (7, 8))
+    both = (comparison["audio"] != "").any() and (comparison["visual"] != "").any()
+    column = "visual" if (comparison["visual"] != "").any() else "audio"
+    data = comparison.assign(row_audio=comparison["audio"] if both else "")
+    cols = _ordered(data[column])
+    rows = list(dict.fromkeys(zip(data["row_audio"], data["response"], strict=True)))
+    table = data.set_index(["row_audio", "response", column])
+    values = np.array([[table.loc[(a, r, c), "difference"] for c in cols] for a, r in rows])
+    holm = np.array([[table.loc[(a, r, c), "p_holm"] for c in cols] for a, r in rows])
+    finite = np.abs(values[np.isfinite(values)])
+    limit = limit or max(10.0, float(finite.max()) if finite.size else 10.0)
+    image = ax.imshow(values, cmap="RdBu_r", vmin=-limit, vmax=limit, aspect="auto")
+    for i in range(len(rows)):
+        for j in range(len(cols)):
+            v = values[i, j]
+            if not np.isfinite(v):
+                continue
+            star = "*" if np.isfinite(holm[i, j]) and holm[i, j] < alpha else ""
+            ink = "white" if abs(v) > 0.6 * limit else "black"
+            ax.text(j, i, f"{v:+.0f}{star}", ha="center", va="center", fontsize=7, color=ink)
+            if star:
+                from matplotlib.patches import Rectangle
+
+                ax.add_patch(
+                    Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, edgecolor="black", lw=1.5)
+                )
+    ax.set_xticks(
+        range(len(cols)), [f"{'face' if column == 'visual' else 'voice'} {c}" for c in cols]
+    )
+    ax.set_yticks(
+        range(len(rows)), [f"voice {a} / {r}" if a else str(r) for a, r in rows], fontsize=7
+    )
+    ax.xaxis.tick_top()
+    ax.figure.colorbar(image, ax=ax, label="change in percent (B - A)", shrink=0.6)
+    ax.set_title(f"Change per cell (*: Holm p < {alpha:g})", fontsize=10)
+    return ax
+
+
+def plot_power(power: pd.DataFrame, *, ax=None):
+    """Draw the power of each planned test against the number of participants.
+
+    Parameters
+    ----------
+    power : DataFrame
+        Output of :func:`analysis.power.power_curves` (``test, n, power, low, high``).
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax, (8, 4.5))
+    colours = iter((SPARE_COLOURS + CONTEXT_COLOURS + list(KNOWN_EMOTIONS.values())) * 4)
+    for test, part in power.groupby("test", sort=False):
+        colour = next(colours)
+        ax.plot(part["n"], part["power"], color=colour, label=test, linewidth=1.5)
+        ax.fill_between(part["n"], part["low"], part["high"], color=colour, alpha=0.15)
+    for level in (0.8, 0.9):
+        ax.axhline(level, color="black", linestyle=":", linewidth=0.8)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("participants (N)")
+    ax.set_ylabel("power")
+    ax.set_title("Power of each planned test (bands: 95 % simulation interval)", fontsize=10)
+    ax.legend(frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax

@@ -1,0 +1,340 @@
+"""Write the comparison of two runs: tables/compare_*.csv, the difference heatmap, report.html.
+
+``avlab compare A B --out DIR`` calls :func:`compare_exports`. Both runs are read with the
+same roles (from run A's definition, or the flags); their response labels and channel levels
+must agree, else the comparison is refused with a message naming the difference.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis import channels, compare, plots, recognition
+from analysis.definition import pairwise_spec
+from analysis.errors import AnalysisInputError
+from analysis.io import Study, read_export
+from analysis.report import DEFAULT_SEED, library_versions, prepare
+from analysis.report.inputs import Inputs
+from analysis.report.page import page
+from analysis.report.writer import Writer, drawn
+from analysis.roles import Roles, resolve_roles
+from analysis.support import CHANNEL_NAMES
+
+
+def compare_exports(
+    export_a: Path,
+    export_b: Path,
+    out_dir: Path,
+    *,
+    audio_factor: str | None = None,
+    visual_factor: str | None = None,
+    context_factor: str | None = None,
+    seed: int = DEFAULT_SEED,
+    progress: Callable[[str], None] | None = None,
+    figures: bool = True,
+) -> list[Path]:
+    """Read two export folders and write their comparison to ``out_dir``.
+
+    Parameters
+    ----------
+    export_a, export_b : Path
+        Export folders of run A (before) and run B (after).
+    out_dir : Path
+    audio_factor, visual_factor, context_factor : str, optional
+        Factor roles, as for ``avlab analyze``.
+    seed : int
+        Seed of the permutations (written to metadata.json).
+    progress : callable, optional
+    figures : bool
+
+    Returns
+    -------
+    list of Path
+        The files written, report.html first.
+
+    Examples
+    --------
+    >>> compare_exports(Path("run1"), Path("run2"), Path("out"))  # doctest: +SKIP
+    """
+    study_a, study_b = read_export(Path(export_a)), read_export(Path(export_b))
+    roles = resolve_roles(
+        study_a.definition, audio=audio_factor, visual=visual_factor, context=context_factor
+    )
+    return build_comparison(
+        study_a,
+        study_b,
+        Path(out_dir),
+        roles=roles,
+        seed=seed,
+        progress=progress,
+        figures=figures,
+        names=(str(export_a), str(export_b)),
+    )
+
+
+def build_comparison(
+    study_a: Study,
+    study_b: Study,
+    out_dir: Path,
+    *,
+    roles: Roles,
+    seed: int = DEFAULT_SEED,
+    progress: Callable[[str], None] | None = None,
+    figures: bool = True,
+    names: tuple[str, str] = ("A", "B"),
+) -> list[Path]:
+    """Compare two studies with the same roles and write tables, figures and report.html.
+
+    Parameters
+    ----------
+    study_a, study_b : Study
+    out_dir : Path
+    roles : Roles
+    seed : int
+    progress : callable, optional
+    figures : bool
+    names : tuple of str
+        How the runs are named on the page.
+
+    Returns
+    -------
+    list of Path
+
+    Raises
+    ------
+    AnalysisInputError
+        When the runs' labels or channel levels differ, or a role names a missing column.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    say = progress or (lambda message: None)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    a = prepare(study_a, roles=roles, seed=seed, progress=say)
+    b = prepare(study_b, roles=roles, seed=seed, progress=say)
+    _check_compatible(a, b)
+    rng = np.random.default_rng(seed)
+    writer = Writer(out_dir, figures=figures)
+    paired = compare.paired_design(a.kept, b.kept)
+    design = (
+        "within participants (the same participants took both runs): paired tests"
+        if paired
+        else "between participants (different participants): Welch and Fisher tests"
+    )
+    writer.text(
+        None,
+        f"Run A: {names[0]} ({a.kept['participant'].nunique()} participants, "
+        f"{len(a.kept)} answers). Run B: {names[1]} ({b.kept['participant'].nunique()} "
+        f"participants, {len(b.kept)} answers). Compared {design}. Differences are B - A in "
+        "percent points.",
+    )
+    say("confusion cells")
+    _confusion(writer, a, b, paired, rng)
+    say("recognition and dominance")
+    _recognition(writer, a, b, paired, rng)
+    _dominance(writer, a, b, paired, rng)
+    say("preference")
+    _preference(writer, a, b, paired)
+    slug = study_a.definition.slug if study_a.definition else str(a.kept["experiment"].iloc[0])
+    run = {
+        "seed": seed,
+        "paired": paired,
+        "runs": list(names),
+        "participants": [
+            int(a.kept["participant"].nunique()),
+            int(b.kept["participant"].nunique()),
+        ],
+        "roles": {"audio": roles.audio, "visual": roles.visual, "context": roles.context},
+        "left_out": writer.design_left_out,
+        "not_computed": writer.not_computed,
+        "warnings": writer.warned,
+        "generated_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "libraries": library_versions(),
+    }
+    meta = out_dir / "metadata.json"
+    meta.write_text(json.dumps(run, indent=2) + "\n", encoding="utf-8")
+    writer.written.append(meta)
+    report = out_dir / "report.html"
+    report.write_text(page(f"{slug}: run A vs run B", writer, run), encoding="utf-8")
+    writer.written.insert(0, report)
+    return writer.written
+
+
+def _check_compatible(a: Inputs, b: Inputs) -> None:
+    if a.labels != b.labels:
+        raise AnalysisInputError(
+            f"the runs have different response labels: A {a.labels}, B {b.labels}"
+        )
+    for channel, factor in a.roles.channels.items():
+        if a.levels.get(factor) != b.levels.get(factor):
+            raise AnalysisInputError(
+                f"the runs have different levels of the {channel} factor {factor!r}: "
+                f"A {a.levels.get(factor)}, B {b.levels.get(factor)}"
+            )
+
+
+def _confusion(writer: Writer, a: Inputs, b: Inputs, paired: bool, rng) -> None:
+    roles = a.roles
+    caption = "Change per confusion cell (B - A), participant-level test, Holm over cells"
+    writer.text(
+        "Confusion matrix",
+        "Per cell: the percent of run A and run B, the change, its 95 % interval from the "
+        "participant-level standard error, the participant-level test and Holm's p over all "
+        "cells. " + compare.__doc__.split("\n\n")[1].replace("\n", " "),
+    )
+    table = writer.table(
+        "compare_confusion",
+        lambda: compare.compare_confusion(
+            a.fc,
+            b.fc,
+            audio=roles.audio,
+            visual=roles.visual,
+            labels=a.labels,
+            audio_levels=a.levels.get(roles.audio or "", []),
+            visual_levels=a.levels.get(roles.visual or "", []),
+            paired=paired,
+            rng=rng,
+        ),
+        caption,
+        show=False,
+    )
+    if table is None:
+        writer.skip(
+            "table",
+            "compare_confusion",
+            caption,
+            "a run has no forced-choice answers",
+            header=compare.COMPARE_CONFUSION_COLUMNS,
+        )
+        return
+    significant = table.loc[table["p_holm"] < 0.05]
+    writer.table(
+        "compare_confusion_changed",
+        significant,
+        f"Cells whose change survives Holm's correction ({len(significant)} of {len(table)})",
+    )
+    writer.figure(
+        "compare_heatmap",
+        lambda: drawn((7.5, 9), plots.plot_difference_heatmap, table),
+        "Change in percent per cell (B - A); outlined and starred: Holm p < .05.",
+    )
+
+
+def _recognition(writer: Writer, a: Inputs, b: Inputs, paired: bool, rng) -> None:
+    parts = []
+    targets: list[tuple[str, str, Callable[[pd.DataFrame], pd.DataFrame]]] = []
+    roles = a.roles
+    if a.support.supports("congruent_recognition"):
+        targets.append(
+            (
+                "congruent stimuli",
+                roles.audio or "",
+                lambda fc: recognition.congruent_answers(
+                    fc, audio=roles.audio, visual=roles.visual, labels=a.labels
+                ),
+            )
+        )
+    for channel, factor in a.carriers.items():
+        targets.append(
+            (f"all answers, intended = {CHANNEL_NAMES[channel]} ({factor})", factor, lambda fc: fc)
+        )
+    for over, stimulus, select in targets:
+        result = writer.compute(
+            "table",
+            f"compare_recognition: {over}",
+            f"Change in Hu ({over})",
+            lambda select=select, stimulus=stimulus: compare.compare_participant_values(
+                recognition.recognition_of(select(a.fc), stimulus=stimulus, labels=a.labels),
+                recognition.recognition_of(select(b.fc), stimulus=stimulus, labels=a.labels),
+                keys=["emotion"],
+                value="Hu",
+                paired=paired,
+                rng=rng,
+            ),
+        )
+        if result is not None:
+            parts.append(result.assign(over=over))
+    writer.text(
+        "Recognition",
+        "Change in Wagner's unbiased hit rate Hu per emotion (participant means), tested on "
+        "the participants' Hu values; Holm over the emotions of each row group.",
+    )
+    if parts:
+        table = pd.concat(parts, ignore_index=True)
+        writer.table(
+            "compare_recognition",
+            table[["over", *[c for c in table.columns if c != "over"]]],
+            "Change in recognition (Hu)",
+        )
+
+
+def _dominance(writer: Writer, a: Inputs, b: Inputs, paired: bool, rng) -> None:
+    roles = a.roles
+    if not a.support.supports("dominance"):
+        writer.left_out("Channel dominance", "channel dominance", a.support.left_out["dominance"])
+        return
+
+    def per_participant(inp: Inputs) -> pd.DataFrame:
+        inc = channels.incongruent_answers(inp.fc, audio=roles.audio, visual=roles.visual)
+        by_pair = channels.following_by_participant(inc, audio=roles.audio, visual=roles.visual)
+        means = inc.groupby("participant")[["follow_visual", "follow_audio"]].mean()
+        overall = pd.DataFrame(
+            {
+                "audio": "all incongruent",
+                "visual": "",
+                "participant": means.index,
+                "D": (means["follow_visual"] - means["follow_audio"]).to_numpy(),
+            }
+        )
+        by_pair = by_pair.assign(
+            audio=by_pair["audio"].astype(str), visual=by_pair["visual"].astype(str)
+        )
+        return pd.concat([by_pair[["audio", "visual", "participant", "D"]], overall])
+
+    writer.text(
+        "Channel dominance",
+        "Change in D = P(answer follows the face) - P(answer follows the voice) per "
+        "incongruent pair and over all incongruent stimuli (participant means).",
+    )
+    writer.table(
+        "compare_dominance",
+        lambda: compare.compare_participant_values(
+            per_participant(a),
+            per_participant(b),
+            keys=["audio", "visual"],
+            value="D",
+            paired=paired,
+            rng=rng,
+        ),
+        "Change in channel dominance D (B - A)",
+    )
+
+
+def _preference(writer: Writer, a: Inputs, b: Inputs, paired: bool) -> None:
+    pa = a.kept.loc[a.kept["kind"] == "pairwise"]
+    pb = b.kept.loc[b.kept["kind"] == "pairwise"]
+    caption = "Change in preference per pair and condition (B - A)"
+    spec = pairwise_spec(a.study.definition)
+    if pa.empty or pb.empty:
+        writer.skip(
+            "table",
+            "compare_preference",
+            caption,
+            "a run has no pairwise answers",
+            header=compare.COMPARE_PREFERENCE_COLUMNS,
+        )
+        return
+    conditions = list(spec.conditions) if spec else sorted(pa["chosen_condition"].unique())
+    pairs = list(spec.pairs) if spec else sorted(pa["pair"].unique())
+    writer.text("Preference", "Share of participants choosing each condition, per pair.")
+    writer.table(
+        "compare_preference",
+        compare.compare_preference(pa, pb, conditions=conditions, pairs=pairs, paired=paired),
+        caption,
+    )
