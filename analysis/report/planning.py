@@ -1,0 +1,140 @@
+"""Write the sample-size plan from a pilot: tables/power.csv, the power curves, report.html.
+
+``avlab plan --csv PILOT --out DIR`` calls :func:`plan_export`; :mod:`analysis.power` holds
+the simulation.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from analysis import plots, power
+from analysis.definition import pairwise_spec
+from analysis.io import read_export
+from analysis.report import DEFAULT_SEED, library_versions, prepare
+from analysis.report.page import page
+from analysis.report.writer import Writer, drawn
+from analysis.roles import resolve_roles
+
+DEFAULT_SIMULATIONS = 1000
+
+
+def plan_export(
+    pilot_dir: Path,
+    out_dir: Path,
+    *,
+    targets: Mapping[str, float] | None = None,
+    n_values: Sequence[int] = power.DEFAULT_N,
+    simulations: int = DEFAULT_SIMULATIONS,
+    audio_factor: str | None = None,
+    visual_factor: str | None = None,
+    context_factor: str | None = None,
+    seed: int = DEFAULT_SEED,
+    progress: Callable[[str], None] | None = None,
+    figures: bool = True,
+) -> list[Path]:
+    """Read a pilot export, simulate the planned tests for each N, write the plan.
+
+    Parameters
+    ----------
+    pilot_dir : Path
+        The pilot's export folder.
+    out_dir : Path
+    targets : mapping of str to float, optional
+        Stated effect sizes (:func:`analysis.power.parse_targets`).
+    n_values : sequence of int
+        Participant numbers to simulate (default 5, 10, ..., 200).
+    simulations : int
+        Simulated studies per test and N.
+    audio_factor, visual_factor, context_factor : str, optional
+    seed : int
+        Seed of the simulation (written to metadata.json).
+    progress : callable, optional
+    figures : bool
+
+    Returns
+    -------
+    list of Path
+        The files written, report.html first.
+
+    Examples
+    --------
+    >>> plan_export(Path("pilot"), Path("plan"), targets={"preference": 0.8})  # doctest: +SKIP
+    """
+    say = progress or (lambda message: None)
+    study = read_export(Path(pilot_dir))
+    roles = resolve_roles(
+        study.definition, audio=audio_factor, visual=visual_factor, context=context_factor
+    )
+    inp = prepare(study, roles=roles, seed=seed, progress=say)
+    support, targets = inp.support, dict(targets or {})
+    carriers = inp.carriers
+    congruent = support.supports("congruent_recognition")
+    stimulus = roles.audio if congruent else next(iter(carriers.values()), None)
+    pw = inp.kept.loc[inp.kept["kind"] == "pairwise"]
+    spec = pairwise_spec(study.definition)
+    conditions = list(spec.conditions) if spec else sorted(pw["chosen_condition"].unique())
+    pairs = list(spec.pairs) if spec else sorted(pw["pair"].unique())
+    fc = inp.kept.loc[inp.kept["kind"] == "forced_choice"]
+    tests = power.planned_tests(
+        fc,
+        pw,
+        recognition_stimulus=stimulus if support.supports("recognition") else None,
+        congruent=congruent,
+        audio=roles.audio,
+        visual=roles.visual,
+        context_column=roles.context,
+        labels=inp.labels,
+        context_levels=inp.levels.get(roles.context or "", []),
+        dominance=support.supports("dominance"),
+        conditions=conditions,
+        pairs=pairs,
+        targets=targets,
+    )
+    say(f"simulating {len(tests)} tests x {len(n_values)} N x {simulations} studies")
+    curves = power.power_curves(
+        tests, n_values=n_values, simulations=simulations, rng=np.random.default_rng(seed)
+    )
+    sizes = power.sample_sizes(curves, tests)
+    out_dir = Path(out_dir)
+    writer = Writer(out_dir, figures=figures)
+    writer.text(
+        None,
+        f"Pilot {study.definition.slug if study.definition else ''}: "
+        f"{inp.kept['participant'].nunique()} participants. "
+        + power.__doc__.split("\n\n", 1)[1].split("\n\n")[0].replace("\n", " "),
+    )
+    writer.text("Sample size", "N for 80 % and 90 % power per planned test.")
+    writer.table("power_summary", sizes, "Participants needed per planned test")
+    writer.table("power", curves, "Power per planned test and N (simulation)", show=False)
+    writer.figure(
+        "power",
+        lambda: drawn((9, 4.8), plots.plot_power, curves),
+        "Power against N per planned test; dotted lines at 80 % and 90 %.",
+    )
+    for topic in ("context", "dominance", "preference"):
+        if not support.supports(topic):
+            writer.left_out(f"No {topic} test", topic, support.left_out[topic])
+    run = {
+        "seed": seed,
+        "simulations": simulations,
+        "n_values": [int(n) for n in n_values],
+        "targets": targets,
+        "tests": [t.name for t in tests],
+        "participants_in_pilot": int(inp.kept["participant"].nunique()),
+        "left_out": writer.design_left_out,
+        "generated_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "libraries": library_versions(),
+    }
+    meta = out_dir / "metadata.json"
+    meta.write_text(json.dumps(run, indent=2) + "\n", encoding="utf-8")
+    writer.written.append(meta)
+    report = out_dir / "report.html"
+    report.write_text(page("sample-size plan", writer, run), encoding="utf-8")
+    writer.written.insert(0, report)
+    return writer.written
