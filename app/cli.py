@@ -8,7 +8,6 @@ from __future__ import annotations
 import os
 import shutil
 import sys
-import tempfile
 from pathlib import Path
 
 import click
@@ -17,6 +16,7 @@ from flask import Flask, current_app
 from flask.cli import FlaskGroup, with_appcontext
 
 from app import ROOT, create_app
+from app.cli_analysis import register_analysis_commands
 from app.extensions import db
 from app.media import MediaStore
 from app.models import Experiment, User
@@ -173,57 +173,6 @@ def export(slug: str, out: Path) -> None:
         click.echo(f"wrote {out / f.name}{rows}")
 
 
-@main.command("analyze")
-@click.argument("slug", required=False)
-@click.option(
-    "--csv",
-    "csv_dir",
-    type=click.Path(exists=True, file_okay=False, path_type=Path),
-    help="Analyse an export folder instead of the database.",
-)
-@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path))
-@click.option("--audio-factor")
-@click.option("--visual-factor")
-@click.option("--context-factor")
-@click.option("--seed", type=int, default=20261211, show_default=True)
-@with_appcontext
-def analyze(
-    slug: str | None,
-    csv_dir: Path | None,
-    out: Path,
-    audio_factor: str | None,
-    visual_factor: str | None,
-    context_factor: str | None,
-    seed: int,
-) -> None:
-    """Regenerate every table and figure of a study (from the database or an export)."""
-    from analysis.errors import AnalysisInputError
-    from analysis.report import analyze_export
-    from app.export import write_export
-
-    if (slug is None) == (csv_dir is None):
-        raise click.UsageError("give either SLUG (from the database) or --csv EXPORT_DIR")
-    with tempfile.TemporaryDirectory(prefix="avlab-analyze-") as tmp:
-        source = csv_dir
-        if source is None:
-            source = Path(tmp) / "export"
-            write_export(db.session, _experiment(slug or ""), source)
-        try:
-            written = analyze_export(
-                source,
-                out,
-                audio_factor=audio_factor,
-                visual_factor=visual_factor,
-                context_factor=context_factor,
-                seed=seed,
-                progress=lambda msg: click.echo(f"  {msg}", err=True),
-            )
-        except AnalysisInputError as exc:
-            raise click.ClickException(str(exc)) from exc
-    for path in written:
-        click.echo(f"wrote {path}")
-
-
 @main.command("serve")
 @click.option("--host", default="127.0.0.1", show_default=True)
 @click.option("--port", default=5000, show_default=True, type=int)
@@ -331,3 +280,4 @@ def register_synthesis_commands(group: click.Group) -> None:
 
 
 register_synthesis_commands(main)
+register_analysis_commands(main)
