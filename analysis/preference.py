@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -275,4 +275,188 @@ def listener_preference(
                 "p": float(p),
             }
         ]
+    )
+
+
+def comparisons(
+    df: pd.DataFrame,
+    *,
+    stimulus_conditions: Mapping[str, Mapping[str, str]],
+    pair: str = "pair",
+    chosen: str = "chosen",
+) -> pd.DataFrame:
+    """Turn pairwise answers into (winner condition, loser condition) comparisons.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Pairwise answers.
+    stimulus_conditions : mapping
+        Pair id -> stimulus id -> condition (the definition's pairs).
+    pair, chosen : str
+        Column names.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``participant, pair, winner, loser``; pairs whose two stimuli share a
+        condition are left out (they compare nothing).
+
+    Examples
+    --------
+    >>> df = pd.DataFrame({"participant": ["p"], "pair": ["x"], "chosen": ["a1"]})
+    >>> comparisons(df, stimulus_conditions={"x": {"a1": "a", "b1": "b"}})["loser"].tolist()
+    ['b']
+    """
+    _check(df, [pair, chosen, "participant"])
+    rows = []
+    for who, pid, stimulus in df[["participant", pair, chosen]].itertuples(index=False):
+        sides = stimulus_conditions.get(str(pid), {})
+        if stimulus not in sides or len(set(sides.values())) < 2:
+            continue
+        winner = sides[stimulus]
+        loser = next(c for s, c in sides.items() if s != stimulus)
+        rows.append({"participant": who, "pair": pid, "winner": winner, "loser": loser})
+    return pd.DataFrame(rows, columns=["participant", "pair", "winner", "loser"])
+
+
+def bradley_terry(comparisons_df: pd.DataFrame, *, conditions: Sequence[str]) -> pd.DataFrame:
+    """Fit Bradley-Terry strengths of three or more conditions, with 95 % intervals.
+
+    P(i chosen over j) = 1 / (1 + exp(s_j - s_i)); the first condition is the reference
+    (s = 0). Fitted as a logit without intercept on +1/-1 condition indicators; standard
+    errors are clustered by participant when participants made several comparisons.
+
+    Parameters
+    ----------
+    comparisons_df : DataFrame
+        Output of :func:`comparisons`.
+    conditions : sequence of str
+        In order; the first is the reference.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``condition, strength, se, low, high, p, wins, comparisons,
+        p_beats_reference`` (``p`` tests strength = 0, i.e. equal to the reference).
+
+    Raises
+    ------
+    InsufficientDataError
+        With fewer than three conditions compared, or when one condition always wins or
+        always loses (the likelihood has no finite maximum).
+    """
+    conditions = list(conditions)
+    data = comparisons_df
+    seen = set(data["winner"]) | set(data["loser"])
+    if len(conditions) < 3 or len(seen & set(conditions)) < 3:
+        raise InsufficientDataError(
+            "Bradley-Terry needs comparisons among at least three conditions"
+        )
+    for condition in conditions:
+        wins = int((data["winner"] == condition).sum())
+        losses = int((data["loser"] == condition).sum())
+        if wins == 0 or losses == 0:
+            raise InsufficientDataError(
+                f"condition {condition!r} {'never' if wins == 0 else 'always'} won: the "
+                "Bradley-Terry strengths have no finite estimate"
+            )
+    # Each comparison is written with the winner on the side of y = 1, half of them
+    # flipped so that the logit sees both outcomes.
+    x = np.zeros((len(data), len(conditions) - 1))
+    flip = np.arange(len(data)) % 2 == 1
+    for k, condition in enumerate(conditions[1:]):
+        x[:, k] = (data["winner"] == condition).to_numpy(float) - (
+            data["loser"] == condition
+        ).to_numpy(float)
+    x[flip] *= -1
+    y = (~flip).astype(float)
+    groups = pd.factorize(data["participant"])[0]
+    repeated = data.groupby("participant").size().max() > 1
+    fit_kwargs = {"cov_type": "cluster", "cov_kwds": {"groups": groups}} if repeated else {}
+    result = sm.GLM(y, x, family=sm.families.Binomial()).fit(**fit_kwargs)
+    strength = np.concatenate([[0.0], result.params])
+    se = np.concatenate([[0.0], result.bse])
+    p = np.concatenate([[np.nan], result.pvalues])
+    rows = []
+    for i, condition in enumerate(conditions):
+        rows.append(
+            {
+                "condition": condition,
+                "strength": strength[i],
+                "se": se[i],
+                "low": strength[i] - 1.959964 * se[i],
+                "high": strength[i] + 1.959964 * se[i],
+                "p": p[i],
+                "wins": int((data["winner"] == condition).sum()),
+                "comparisons": int(
+                    ((data["winner"] == condition) | (data["loser"] == condition)).sum()
+                ),
+                "p_beats_reference": 1 / (1 + np.exp(-strength[i])),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def order_effects(
+    df: pd.DataFrame,
+    *,
+    stimulus_conditions: Mapping[str, Mapping[str, str]],
+    target: str,
+    pair: str = "pair",
+    first: str = "first",
+    condition: str = "chosen_condition",
+) -> pd.DataFrame:
+    """Per pair: how often ``target`` was chosen when shown first and when shown second.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Pairwise answers.
+    stimulus_conditions : mapping
+        Pair id -> stimulus id -> condition.
+    target : str
+        The condition followed (e.g. ``bimodal``).
+    pair, first, condition : str
+
+    Returns
+    -------
+    DataFrame
+        Columns ``pair, n_first, percent_when_first, n_second, percent_when_second,
+        difference, p`` (Fisher's exact test of the 2 x 2 table; percents of ``target``).
+    """
+    _check(df, [pair, first, condition])
+    rows = []
+    for pid, part in df.groupby(pair, sort=False):
+        sides = stimulus_conditions.get(str(pid), {})
+        if target not in sides.values():
+            continue
+        shown_first = part[first].map(sides) == target
+        chose = part[condition] == target
+        a, b = int((chose & shown_first).sum()), int((~chose & shown_first).sum())
+        c, d = int((chose & ~shown_first).sum()), int((~chose & ~shown_first).sum())
+        when_first = 100 * a / (a + b) if a + b else np.nan
+        when_second = 100 * c / (c + d) if c + d else np.nan
+        rows.append(
+            {
+                "pair": pid,
+                "n_first": a + b,
+                "percent_when_first": when_first,
+                "n_second": c + d,
+                "percent_when_second": when_second,
+                "difference": when_first - when_second,
+                "p": float(stats.fisher_exact([[a, b], [c, d]]).pvalue),
+            }
+        )
+    return pd.DataFrame(
+        rows,
+        columns=[
+            "pair",
+            "n_first",
+            "percent_when_first",
+            "n_second",
+            "percent_when_second",
+            "difference",
+            "p",
+        ],
     )

@@ -163,3 +163,59 @@ def test_audio_only_design(tmp_path):
 def test_tutor_roles_are_still_valid_and_a_voice_speaker_flag_is_refused_politely(export_dir):
     definition = read_definition(export_dir / "experiment.yaml")
     assert [f.role for f in definition.spec.factors.values()] == ["context", "audio", "visual"]
+
+
+THREE_CONDITIONS = """
+  - id: preference
+    kind: pairwise
+    conditions: [bimodal, audio_only, face_only]
+    pairs:
+      - id: ba
+        stimuli:
+          - {id: ba-bimodal, condition: bimodal, target: clip_happy_happy}
+          - {id: ba-audio, condition: audio_only, target: clip_happy_neutral}
+      - id: bf
+        stimuli:
+          - {id: bf-bimodal, condition: bimodal, target: clip_happy_happy}
+          - {id: bf-face, condition: face_only, target: clip_neutral_happy}
+      - id: af
+        stimuli:
+          - {id: af-audio, condition: audio_only, target: clip_happy_neutral}
+          - {id: af-face, condition: face_only, target: clip_neutral_happy}
+"""
+
+
+def test_three_preference_conditions_get_bradley_terry_and_order_effects(tmp_path):
+    design = {
+        "slug": "three-way",
+        "factors": "  voice: {role: audio, levels: [neutral, happy, sad, angry]}\n"
+        "  face: {role: visual, levels: [neutral, happy, sad, angry]}",
+        "names": ["voice", "face"],
+    }
+    export = tmp_path / "export"
+    text = (
+        HEAD.format(
+            slug=design["slug"],
+            factors=design["factors"],
+            names="voice, face",
+            template="{voice}_{face}",
+        )
+        + THREE_CONDITIONS
+    )
+    export.mkdir()
+    (export / "experiment.yaml").write_text(text, encoding="utf-8")
+    definition = read_definition(export / "experiment.yaml")
+    answers, participants = simulate_study(
+        definition, n_participants=30, rng=np.random.default_rng(8)
+    )
+    answers.to_csv(export / "answers.csv", index=False)
+    participants.to_csv(export / "participants.csv", index=False)
+    out = tmp_path / "out"
+    analyze_export(export, out, figures=False, **FAST)
+    bt = pd.read_csv(out / "tables" / "preference_bradley_terry.csv")
+    assert bt["condition"].tolist() == ["bimodal", "audio_only", "face_only"]
+    assert (bt["low"] <= bt["strength"]).all() and (bt["strength"] <= bt["high"]).all()
+    assert bt["wins"].sum() == 30 * 3
+    effects = pd.read_csv(out / "tables" / "preference_order_effects.csv")
+    assert effects["pair"].tolist() == ["ba", "bf"]
+    assert (effects["n_first"] + effects["n_second"] == 30).all()

@@ -62,6 +62,28 @@ def write(writer: Writer, inp: Inputs) -> None:
             lambda: preference.order_model(pw, target=target),
             f"logit P({target}) = b0 + b1 x order (order +.5: {target} shown first)",
         )
+    if spec is not None:
+        writer.table(
+            "preference_order_effects",
+            lambda: preference.order_effects(pw, stimulus_conditions=spec.pairs, target=target),
+            f"First-shown effect per pair: {target} chosen when shown first vs second "
+            "(Fisher's exact test)",
+        )
+    if spec is not None and len(conditions) >= 3:
+        writer.text(
+            None,
+            f"With {len(conditions)} conditions the choices are summarised by Bradley-Terry "
+            f"strengths (log-odds of being chosen against {conditions[0]}; 95 % Wald "
+            "intervals, clustered by participant when they judged several pairs).",
+        )
+        writer.table(
+            "preference_bradley_terry",
+            lambda: preference.bradley_terry(
+                preference.comparisons(pw, stimulus_conditions=spec.pairs),
+                conditions=conditions,
+            ),
+            "Bradley-Terry strengths of the conditions",
+        )
     writer.table(
         "preference_listeners",
         lambda: preference.listener_preference(pw, target=target),
