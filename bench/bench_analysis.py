@@ -1,8 +1,10 @@
 """Benchmark the analysis on a synthetic export of 1,000,000 answers.
 
 Prints (1) the confusion matrix time against a bare ``pandas.crosstab`` on the same frame
-(target: ratio <= 1.5) and (2) the time of the whole report, permutation tests and figures
-included (target: < 60 s on the 2-core machine). Run from the project root:
+(target: ratio <= 1.5), (2) the time of the whole report, permutation tests and figures
+included (target: < 60 s on the 2-core machine), (3) ``avlab compare`` of the export with
+itself and (4) ``avlab plan`` on it, each as a ratio to the report's time. Run from the
+project root:
 
     .venv/bin/python bench/bench_analysis.py [--answers 1000000] [--keep DIR]
 """
@@ -23,9 +25,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from analysis.confusion import confusion_table  # noqa: E402
-from analysis.definition import load_definition  # noqa: E402
+from analysis.definition import read_definition  # noqa: E402
 from analysis.io import read_export  # noqa: E402
 from analysis.report import build  # noqa: E402
+from analysis.report.comparison import build_comparison  # noqa: E402
+from analysis.report.planning import plan_export  # noqa: E402
 from analysis.roles import resolve_roles  # noqa: E402
 from analysis.synthetic import simulate_study  # noqa: E402
 
@@ -59,8 +63,9 @@ def main() -> int:
     parser.add_argument("--answers", type=int, default=1_000_000)
     parser.add_argument("--keep", type=Path, help="write the export and report here")
     parser.add_argument("--seed", type=int, default=20261211)
+    parser.add_argument("--simulations", type=int, default=1000, help="plan: studies per N")
     args = parser.parse_args()
-    definition = load_definition(DEFINITION)
+    definition = read_definition(DEFINITION)
     per_participant = 48 + 3 + 2
     n_participants = -(-args.answers // per_participant)
     work = args.keep or Path(tempfile.mkdtemp(prefix="avlab-bench-"))
@@ -117,6 +122,20 @@ def main() -> int:
         f"whole report: {report_s:.1f} s ({len(files)} files; read_export + report "
         f"{read_s + report_s:.1f} s) (target < {REPORT_TARGET_S:.0f} s) "
         f"{'OK' if report_s < REPORT_TARGET_S else 'OVER'}"
+    )
+    roles = resolve_roles(study.definition)
+    start = time.perf_counter()
+    build_comparison(study, study, work / "compare", roles=roles, seed=args.seed)
+    compare_s = time.perf_counter() - start
+    print(
+        f"compare (the export with itself): {compare_s:.1f} s, {compare_s / report_s:.2f} x report"
+    )
+    start = time.perf_counter()
+    plan_export(export, work / "plan", simulations=args.simulations, seed=args.seed)
+    plan_s = time.perf_counter() - start
+    print(
+        f"plan ({args.simulations} studies per test and N = 5..200): {plan_s:.1f} s, "
+        f"{plan_s / report_s:.2f} x report"
     )
     return 0 if ratio <= RATIO_TARGET and report_s < REPORT_TARGET_S else 1
 
