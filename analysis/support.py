@@ -86,7 +86,10 @@ def design_support(
     for channel in CHANNELS:
         factor = roles.channel(channel)
         if factor is None:
-            why_not[channel] = f"the study has no {channel} factor (give {ROLE_FLAGS[channel]})"
+            why_not[channel] = (
+                f"no factor has the {channel} role (give {ROLE_FLAGS[channel]} NAME if one "
+                "carries the categories)"
+            )
             continue
         own = [str(v) for v in levels.get(factor, [])]
         if own and set(own) & label_set:

@@ -43,7 +43,7 @@ from analysis.definition import choice_labels, exclusion_rules, factor_levels, f
 from analysis.definition import pairwise_spec as _pairwise_spec
 from analysis.errors import AnalysisInputError
 from analysis.exclusions import apply_exclusions
-from analysis.io import Study, read_export
+from analysis.io import ANALYSED_KINDS, Study, read_export
 from analysis.report.contract import CONTRACT, CONTRACT_CAPTIONS
 from analysis.report.inputs import Inputs, streams
 from analysis.report.page import page
@@ -216,11 +216,12 @@ def build(
         progress=progress,
     )
     kept = inp.kept
+    analysed = kept.loc[kept["kind"].isin(ANALYSED_KINDS)]
     slug = study.definition.slug if study.definition else str(study.answers["experiment"].iloc[0])
     writer.text(
         None,
         f"Study {slug}: {kept['participant'].nunique()} participants, "
-        f"{len(kept)} answers analysed ({len(study.answers) - len(kept)} "
+        f"{len(analysed)} answers analysed ({len(study.answers) - len(kept)} "
         "excluded). Seeds, resample counts and library versions are at the end.",
     )
     for section in SECTIONS:
@@ -238,7 +239,7 @@ def build(
         "carriers": list(inp.support.carriers),
         "experiment": slug,
         "answers_in_export": len(study.answers),
-        "answers_analysed": len(kept),
+        "answers_analysed": len(analysed),
         "participants": int(kept["participant"].nunique()),
         "reading_notes": list(study.notes),
         "left_out": writer.design_left_out,

@@ -21,7 +21,7 @@ details{margin:.8em 0}summary{cursor:pointer;font-weight:600}
 td.num,th.num{text-align:right;font-variant-numeric:tabular-nums}
 figure{margin:1em 0}figure svg{max-width:100%;height:auto}
 figcaption,.files{font-size:.8em;color:#555}
-nav a{margin-right:1em}.meta{font-size:.8em;color:#555}
+nav a{margin-right:1em}.meta{font-size:.8em;color:#555;white-space:pre-wrap;overflow-wrap:anywhere}
 .not-computed,.warning,.not-computed-summary{color:#8a4b00}
 .left-out{color:#555;font-style:italic}
 .table table{margin:0}.table{border:1px solid #eee;padding:0 .3em}

@@ -131,7 +131,7 @@ def test_speaker_design_report_says_why_for_each_section_left_out(speaker_report
         assert heading in headings
     for entry in meta["left_out"]:
         assert html.escape(entry["reason"][1:]) in page
-    assert "the study has no audio factor" in page
+    assert "no factor has the audio role" in page
     assert "no answers to congruent stimuli" not in page
     assert "follows the voice" not in page.lower()
     assert (speaker_report / "figures" / "hu_vs_chance_visual.png").exists()
@@ -156,7 +156,7 @@ def test_audio_only_design(tmp_path):
     ]
     assert cm["count"].sum() == 8 * 12
     page = (out / "report.html").read_text(encoding="utf-8")
-    assert "the study has no visual factor" in page
+    assert "no factor has the visual role" in page
     assert "headphone_check (1)" in page  # the row of a kind it does not read, named
 
 

@@ -90,7 +90,7 @@ def write(writer: Writer, inp: Inputs) -> None:
 def _why(inp: Inputs, channel: str) -> str:
     factor = inp.roles.channel(channel)
     if factor is None:
-        return f"the study has no {channel} factor"
+        return f"no factor has the {channel} role"
     return (
         f"the {channel} factor {factor!r} has levels {inp.levels.get(factor)} and none is a "
         "response choice"
