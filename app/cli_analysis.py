@@ -72,15 +72,35 @@ def _run(build: Callable[..., list[Path]], *args: Any, **kwargs: Any) -> None:
         click.echo(f"wrote {path}")
 
 
+def source_options(what: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Add ``SLUG`` (from the database) or ``--csv FOLDER`` (an export), and ``--out DIR``."""
+
+    def decorate(command: Callable[..., Any]) -> Callable[..., Any]:
+        command = click.option(
+            "--out", required=True, type=click.Path(file_okay=False, path_type=Path)
+        )(command)
+        command = click.option(
+            "--csv",
+            "csv_dir",
+            type=click.Path(exists=True, file_okay=False, path_type=Path),
+            help=f"{what} (instead of a slug from the database).",
+        )(command)
+        return click.argument("slug", required=False)(command)
+
+    return decorate
+
+
+def _source(slug: str | None, csv_dir: Path | None, stack: ExitStack) -> Path:
+    """Return the export folder of ``SLUG`` or ``--csv`` (exactly one must be given)."""
+    if (slug is None) == (csv_dir is None):
+        raise click.UsageError("give either SLUG (from the database) or --csv EXPORT_DIR")
+    return stack.enter_context(
+        export_folder(str(csv_dir or slug), stack, folder=csv_dir is not None)
+    )
+
+
 @click.command("analyze")
-@click.argument("slug", required=False)
-@click.option(
-    "--csv",
-    "csv_dir",
-    type=click.Path(exists=True, file_okay=False, path_type=Path),
-    help="Analyse an export folder instead of the database.",
-)
-@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@source_options("The export folder to analyse")
 @role_options
 @with_appcontext
 def analyze(
@@ -95,12 +115,8 @@ def analyze(
     """Regenerate every table and figure of a study (from the database or an export)."""
     from analysis.report import analyze_export
 
-    if (slug is None) == (csv_dir is None):
-        raise click.UsageError("give either SLUG (from the database) or --csv EXPORT_DIR")
     with ExitStack() as stack:
-        source = stack.enter_context(
-            export_folder(str(csv_dir or slug), stack, folder=csv_dir is not None)
-        )
+        source = _source(slug, csv_dir, stack)
         _run(
             analyze_export,
             source,
@@ -146,14 +162,7 @@ def compare(
 
 
 @click.command("plan")
-@click.argument("slug", required=False)
-@click.option(
-    "--csv",
-    "csv_dir",
-    type=click.Path(exists=True, file_okay=False, path_type=Path),
-    help="The pilot's export folder (instead of a slug from the database).",
-)
-@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@source_options("The pilot's export folder")
 @click.option(
     "--target",
     "targets",
@@ -183,16 +192,12 @@ def plan(
     from analysis.power import parse_targets
     from analysis.report.planning import plan_export
 
-    if (slug is None) == (csv_dir is None):
-        raise click.UsageError("give either SLUG (from the database) or --csv PILOT_EXPORT")
     try:
         stated = parse_targets(targets)
     except AnalysisInputError as exc:
         raise click.BadParameter(str(exc), param_hint="--target") from exc
     with ExitStack() as stack:
-        source = stack.enter_context(
-            export_folder(str(csv_dir or slug), stack, folder=csv_dir is not None)
-        )
+        source = _source(slug, csv_dir, stack)
         _run(
             plan_export,
             source,

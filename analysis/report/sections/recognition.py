@@ -109,16 +109,10 @@ def _recognition_tables(
     )
     if by_p is None:
         return
-    _, pooled = recognition.participant_matrices(
-        answers.assign(_all="all"),
-        participant="_all",
-        stimulus=stimulus,
-        response="response",
-        labels=labels,
-    )
+    pooled = _pooled(answers, stimulus, labels)
     table = writer.table(
         f"recognition{suffix}",
-        lambda: recognition.recognition_table(by_p, pooled[0], labels),
+        lambda: recognition.recognition_table(by_p, pooled, labels),
         f"Recognition per emotion ({over})",
     )
     if table is not None and table["p"].isna().all():
@@ -140,21 +134,27 @@ def _recognition_tables(
     )
 
 
-def _agreement(
-    writer: Writer, answers: pd.DataFrame, stimulus: str, labels: list[str], over: str
-) -> pd.DataFrame | None:
-    _, pooled = recognition.participant_matrices(
+def _pooled(answers: pd.DataFrame, stimulus: str, labels: list[str]):
+    """Return the category x response counts of all these answers, pooled over participants."""
+    _, counts = recognition.participant_matrices(
         answers.assign(_all="all"),
         participant="_all",
         stimulus=stimulus,
         response="response",
         labels=labels,
     )
+    return counts[0]
+
+
+def _agreement(
+    writer: Writer, answers: pd.DataFrame, stimulus: str, labels: list[str], over: str
+) -> pd.DataFrame | None:
+    pooled = _pooled(answers, stimulus, labels)
     table = writer.compute(
         "table",
         f"agreement: {over}",
         f"Agreement ({over})",
-        lambda: recognition.agreement_table(pooled[0]),
+        lambda: recognition.agreement_table(pooled),
     )
     return None if table is None else table.assign(over=over)[["over", *table.columns]]
 
