@@ -1,9 +1,11 @@
 """Analysis of avlab studies: tidy answers in, tables and figures out.
 
-Reading (:mod:`analysis.io`), roles (:mod:`analysis.roles`), the computations (confusion,
-context, channels, recognition, agreement, integration, preference, survey), drawing
-(:mod:`analysis.plots`), rendering (:mod:`analysis.tables`) and the report that writes
-everything (:mod:`analysis.report`).
+Reading (:mod:`analysis.io`, the definition through :mod:`analysis.definition`), roles and
+what the design supports (:mod:`analysis.roles`, :mod:`analysis.support`), the computations
+(confusion, levels, context, channels, recognition, agreement, integration, preference,
+survey, compare, power), drawing (:mod:`analysis.plots`), rendering (:mod:`analysis.tables`)
+and the reports that write everything (:mod:`analysis.report`: the analysis,
+``report.comparison`` for ``avlab compare``, ``report.planning`` for ``avlab plan``).
 """
 
 from analysis.errors import AnalysisInputError, InsufficientDataError
