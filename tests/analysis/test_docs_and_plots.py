@@ -16,7 +16,7 @@ import analysis
 from analysis import channels, confusion, context, plots, preference, recognition
 from analysis.exclusions import apply_exclusions
 
-MODULES = sorted(m.name for m in pkgutil.iter_modules(analysis.__path__, "analysis."))
+MODULES = sorted(m.name for m in pkgutil.walk_packages(analysis.__path__, "analysis."))
 
 
 @pytest.mark.parametrize("name", MODULES)
