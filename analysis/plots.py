@@ -18,6 +18,7 @@ CHANNEL_NAMES = {"pV": "follows face", "pA": "follows voice", "pO": "neither"}
 # Context levels (Tol's "muted" scheme): apart from the emotion colours, since the bars of
 # Figure 4 are contexts within each response.
 CONTEXT_COLOURS = ["#332288", "#88CCEE", "#117733", "#DDCC77", "#CC6677", "#AA4499"]
+MUTED = [*CONTEXT_COLOURS, "#44AA99", "#999933", "#882255", "#000000"]
 
 
 def emotion_colors(labels: Sequence[str]) -> dict[str, str]:
@@ -553,10 +554,13 @@ def plot_power(power: pd.DataFrame, *, ax=None):
     matplotlib Axes
     """
     ax = _axes(ax, (8, 4.5))
-    colours = iter((SPARE_COLOURS + CONTEXT_COLOURS + list(KNOWN_EMOTIONS.values())) * 4)
+    # Tol's "muted" scheme (nine colours) and black; the line style tells the test family.
+    colours = iter(MUTED * (1 + power["test"].nunique() // len(MUTED)))
+    styles = {"recognition": "-", "context": "--", "dominance": "-.", "preference": ":"}
     for test, part in power.groupby("test", sort=False):
         colour = next(colours)
-        ax.plot(part["n"], part["power"], color=colour, label=test, linewidth=1.5)
+        style = styles.get(str(test).split(":")[0], "-")
+        ax.plot(part["n"], part["power"], color=colour, label=test, linewidth=1.6, ls=style)
         ax.fill_between(part["n"], part["low"], part["high"], color=colour, alpha=0.15)
     for level in (0.8, 0.9):
         ax.axhline(level, color="black", linestyle=":", linewidth=0.8)

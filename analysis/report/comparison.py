@@ -186,7 +186,10 @@ def _confusion(writer: Writer, a: Inputs, b: Inputs, paired: bool, rng) -> None:
         "Confusion matrix",
         "Per cell: the percent of run A and run B, the change, its 95 % interval from the "
         "participant-level standard error, the participant-level test and Holm's p over all "
-        "cells. " + compare.__doc__.split("\n\n")[1].replace("\n", " "),
+        "cells. Each cell is one proportion per participant (their answers to that "
+        "stimulus that gave that response): paired t on each participant's change when the "
+        "same participants took both runs, Welch's t otherwise; where the participant values "
+        "do not vary the change is 0 with p = 1, or tested by an exact permutation.",
     )
     table = writer.table(
         "compare_confusion",

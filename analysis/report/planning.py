@@ -107,7 +107,11 @@ def plan_export(
         None,
         f"Pilot {study.definition.slug if study.definition else ''}: "
         f"{inp.kept['participant'].nunique()} participants. "
-        + power.__doc__.split("\n\n", 1)[1].split("\n\n")[0].replace("\n", " "),
+        + "A simulated participant is a pilot participant drawn at random, answering with "
+        "that participant's rates and the pilot's number of trials; an effect stated with "
+        "--target replaces the pilot's. Each simulated study is tested as planned (alpha "
+        ".05, two-sided); power is the share that reject, with a Wilson 95 % interval of the "
+        f"simulation ({simulations} studies per test and N, seed {seed}).",
     )
     writer.text("Sample size", "N for 80 % and 90 % power per planned test.")
     writer.table("power_summary", sizes, "Participants needed per planned test")
