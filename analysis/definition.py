@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from analysis.errors import AnalysisInputError
 from avlab_core.definition import (
@@ -89,6 +90,24 @@ def forced_choice_blocks(definition: Definition | None) -> list[ForcedChoiceBloc
     if definition is None:
         return []
     return [b for b in definition.spec.blocks if isinstance(b, ForcedChoiceBlock)]
+
+
+def blocks_of_kind(definition: Definition | None, kind: str) -> list[Any]:
+    """Return the blocks of the definition whose ``kind`` is ``kind``, in order.
+
+    Parameters
+    ----------
+    definition : Definition or None
+    kind : str
+        ``forced_choice``, ``pairwise``, ``questionnaire`` (or a kind added later).
+
+    Returns
+    -------
+    list of block models (``avlab_core.definition.schema``)
+    """
+    if definition is None:
+        return []
+    return [b for b in definition.spec.blocks if getattr(b, "kind", None) == kind]
 
 
 def pairwise_blocks(definition: Definition | None) -> list[PairwiseBlock]:

@@ -219,3 +219,17 @@ def test_three_preference_conditions_get_bradley_terry_and_order_effects(tmp_pat
     effects = pd.read_csv(out / "tables" / "preference_order_effects.csv")
     assert effects["pair"].tolist() == ["ba", "bf"]
     assert (effects["n_first"] + effects["n_second"] == 30).all()
+
+
+def test_a_channel_whose_levels_are_no_choices_carries_nothing():
+    from analysis.roles import Roles
+    from analysis.support import design_support
+
+    support = design_support(
+        Roles(audio="noise", visual="face", context="scene"),
+        labels=["happy", "sad"],
+        levels={"noise": ["clear", "noisy"], "face": ["happy", "sad"], "scene": ["a", "b"]},
+    )
+    assert support.carriers == ("visual",) and support.supports("context")
+    assert "'noise' has levels ['clear', 'noisy']" in support.left_out["dominance"]
+    assert not support.supports("integration") and support.supports("recognition")

@@ -152,3 +152,13 @@ def test_report_without_playback_columns_says_nothing_was_excluded(
     exclusions = pd.read_csv(out / "tables" / "exclusions.csv")
     assert exclusions["note"].str.contains("nothing was excluded").all()
     assert "nothing was excluded for this reason" in (out / "report.html").read_text()
+
+
+def test_kappa_over_all_answers_and_over_congruent_ones(report):
+    out, _ = report
+    agreement = pd.read_csv(out / "tables" / "agreement.csv")
+    kappa = agreement.loc[agreement["measure"] == "Cohen's kappa"].set_index("over")["value"]
+    # Table 1's counts: intended face vs answer over all 480 answers, and intended voice.
+    assert kappa["all answers, intended = face (visual)"] == pytest.approx(0.5361, abs=1e-4)
+    assert kappa["all answers, intended = voice (audio)"] == pytest.approx(0.2056, abs=1e-4)
+    assert kappa["congruent stimuli"] == pytest.approx(0.7889, abs=1e-4)
