@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -51,3 +52,28 @@ def test_plan_and_its_flags_through_the_command(app, tmp_path):
     assert bad.exit_code == 2 and "loudness" in bad.output
     wrong = _invoke(app, *args, "--visual-factor", "face")
     assert wrong.exit_code == 1 and "--visual-factor 'face'" in wrong.output
+
+
+def test_compare_takes_the_role_flags(app, tmp_path):
+    out = tmp_path / "swapped"
+    run = _invoke(
+        app,
+        "compare",
+        str(EXPORT),
+        str(EXPORT),
+        "--out",
+        str(out),
+        "--audio-factor",
+        "visual",
+        "--visual-factor",
+        "audio",
+    )
+    assert run.exit_code == 0, run.output
+    cm = pd.read_csv(out / "tables" / "compare_confusion.csv")
+    assert (cm["difference"] == 0).all()
+    meta = json.loads((out / "metadata.json").read_text(encoding="utf-8"))
+    assert meta["roles"] == {"audio": "visual", "visual": "audio", "context": "situation"}
+    wrong = _invoke(
+        app, "compare", str(EXPORT), str(EXPORT), "--out", str(out), "--context-factor", "scene"
+    )
+    assert wrong.exit_code == 1 and "--context-factor 'scene'" in wrong.output
