@@ -15,6 +15,10 @@ KNOWN_EMOTIONS = {"neutral": "#BBBBBB", "happy": "#CCBB44", "sad": "#4477AA", "a
 SPARE_COLOURS = ["#228833", "#66CCEE", "#AA3377", "#000000"]
 CHANNEL_COLOURS = {"pV": "#AA3377", "pA": "#228833", "pO": "#DDDDDD"}
 CHANNEL_NAMES = {"pV": "follows face", "pA": "follows voice", "pO": "neither"}
+# Context levels (Tol's "muted" scheme): apart from the emotion colours, since the bars of
+# Figure 4 are contexts within each response.
+CONTEXT_COLOURS = ["#332288", "#88CCEE", "#117733", "#DDCC77", "#CC6677", "#AA4499"]
+MUTED = [*CONTEXT_COLOURS, "#44AA99", "#999933", "#882255", "#000000"]
 
 
 def emotion_colors(labels: Sequence[str]) -> dict[str, str]:
@@ -53,6 +57,7 @@ def _grouped_bars(
     colors: Mapping[str, str],
     *,
     marked=lambda group, label: False,
+    title: str = "response",
 ) -> dict[str, np.ndarray]:
     """Draw one bar per label within each group; return the bars' x positions per label."""
     width = 0.8 / len(labels)
@@ -75,7 +80,7 @@ def _grouped_bars(
     handles = [Patch(facecolor=colors[label], label=label) for label in labels]
     ax.legend(
         handles=handles,
-        title="response",
+        title=title,
         frameon=False,
         loc="upper left",
         bbox_to_anchor=(1.0, 1.0),
@@ -167,15 +172,18 @@ def plot_context_bias(
     critical: float = 1.96,
     ax=None,
 ):
-    """Draw response totals per context level as grouped bars (the paper's Figure 4).
+    """Draw response totals per emotion, one bar per context level (the paper's Figure 4).
 
-    A ``+`` or ``-`` above a bar marks an adjusted residual beyond ``critical``.
+    As in the paper, the groups are the responses ("tot-happy", "tot-angry"...) and within
+    each group one bar per context level in the definition's order (situation 1, 2, 3). A
+    ``+`` or ``-`` above a bar marks an adjusted residual beyond ``critical``.
 
     Parameters
     ----------
     counts : DataFrame
         Output of :func:`analysis.context.context_counts`.
     colors : mapping of str to str, optional
+        Colour per context level (default: a colour-blind-safe sequence).
     critical : float
         Residual threshold (1.96; 2.87 is Bonferroni over 12 cells).
     ax : matplotlib Axes, optional
@@ -186,13 +194,18 @@ def plot_context_bias(
     """
     ax = _axes(ax)
     contexts, labels = _ordered(counts["context"]), _ordered(counts["response"])
-    colors = colors or emotion_colors(labels)
+    colors = colors or dict(zip(contexts, CONTEXT_COLOURS * len(contexts), strict=False))
     data = counts.set_index(["context", "response"])
     positions = _grouped_bars(
-        ax, contexts, labels, lambda c, r: int(data.loc[(c, r), "count"]), colors
+        ax,
+        labels,
+        contexts,
+        lambda r, c: int(data.loc[(c, r), "count"]),
+        colors,
+        title="context",
     )
-    for r, xs in positions.items():
-        for xi, c in zip(xs, contexts, strict=True):
+    for c, xs in positions.items():
+        for xi, r in zip(xs, labels, strict=True):
             res = data.loc[(c, r), "adjusted_residual"]
             if pd.notna(res) and abs(res) > critical:
                 sign = "+" if res > 0 else "\u2212"
@@ -205,10 +218,14 @@ def plot_context_bias(
                     fontsize=12,
                     fontweight="bold",
                 )
-    ax.set_xticks(np.arange(len(contexts)), [c.replace("_", " ") for c in contexts])
+    ax.set_xticks(np.arange(len(labels)), [f"tot-{r}" for r in labels])
     ax.set_ylabel("responses (count)")
-    ax.set_xlabel("context")
-    ax.set_title(f"Responses per context (+/\u2212: adjusted residual beyond \u00b1{critical})")
+    ax.set_xlabel("response")
+    ax.set_title(
+        f"Total responses per emotion in each context (+/\u2212: adjusted residual "
+        f"beyond \u00b1{critical})",
+        fontsize=10,
+    )
     return ax
 
 
@@ -458,5 +475,99 @@ def plot_preference(
     ax.set_xlim(0, 100)
     ax.set_xlabel(f"participants choosing {condition} (%)")
     ax.set_title(f"Preference for the {condition} clip (Wilson 95 % CI)")
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def plot_difference_heatmap(
+    comparison: pd.DataFrame, *, alpha: float = 0.05, limit: float | None = None, ax=None
+):
+    """Draw the change in percent (run B - run A) of every confusion cell as a heatmap.
+
+    Rows are (audio, response), columns the visual levels, as in the paper's Table 1 (a
+    study with one channel: rows are responses, columns that channel's levels). Cells whose
+    Holm-corrected p is below ``alpha`` are outlined and starred.
+
+    Parameters
+    ----------
+    comparison : DataFrame
+        Output of :func:`analysis.compare.compare_confusion`.
+    alpha : float
+    limit : float, optional
+        Colour scale +/- limit in percent points (default: the largest absolute change, at
+        least 10).
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax, (7, 8))
+    both = (comparison["audio"] != "").any() and (comparison["visual"] != "").any()
+    column = "visual" if (comparison["visual"] != "").any() else "audio"
+    data = comparison.assign(row_audio=comparison["audio"] if both else "")
+    cols = _ordered(data[column])
+    rows = list(dict.fromkeys(zip(data["row_audio"], data["response"], strict=True)))
+    table = data.set_index(["row_audio", "response", column])
+    values = np.array([[table.loc[(a, r, c), "difference"] for c in cols] for a, r in rows])
+    holm = np.array([[table.loc[(a, r, c), "p_holm"] for c in cols] for a, r in rows])
+    finite = np.abs(values[np.isfinite(values)])
+    limit = limit or max(10.0, float(finite.max()) if finite.size else 10.0)
+    image = ax.imshow(values, cmap="RdBu_r", vmin=-limit, vmax=limit, aspect="auto")
+    for i in range(len(rows)):
+        for j in range(len(cols)):
+            v = values[i, j]
+            if not np.isfinite(v):
+                continue
+            star = "*" if np.isfinite(holm[i, j]) and holm[i, j] < alpha else ""
+            ink = "white" if abs(v) > 0.6 * limit else "black"
+            ax.text(j, i, f"{v:+.0f}{star}", ha="center", va="center", fontsize=7, color=ink)
+            if star:
+                from matplotlib.patches import Rectangle
+
+                ax.add_patch(
+                    Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, edgecolor="black", lw=1.5)
+                )
+    ax.set_xticks(
+        range(len(cols)), [f"{'face' if column == 'visual' else 'voice'} {c}" for c in cols]
+    )
+    ax.set_yticks(
+        range(len(rows)), [f"voice {a} / {r}" if a else str(r) for a, r in rows], fontsize=7
+    )
+    ax.xaxis.tick_top()
+    ax.figure.colorbar(image, ax=ax, label="change in percent (B - A)", shrink=0.6)
+    ax.set_title(f"Change per cell (*: Holm p < {alpha:g})", fontsize=10)
+    return ax
+
+
+def plot_power(power: pd.DataFrame, *, ax=None):
+    """Draw the power of each planned test against the number of participants.
+
+    Parameters
+    ----------
+    power : DataFrame
+        Output of :func:`analysis.power.power_curves` (``test, n, power, low, high``).
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax, (8, 4.5))
+    # Tol's "muted" scheme (nine colours) and black; the line style tells the test family.
+    colours = iter(MUTED * (1 + power["test"].nunique() // len(MUTED)))
+    styles = {"recognition": "-", "context": "--", "dominance": "-.", "preference": ":"}
+    for test, part in power.groupby("test", sort=False):
+        colour = next(colours)
+        style = styles.get(str(test).split(":")[0], "-")
+        ax.plot(part["n"], part["power"], color=colour, label=test, linewidth=1.6, ls=style)
+        ax.fill_between(part["n"], part["low"], part["high"], color=colour, alpha=0.15)
+    for level in (0.8, 0.9):
+        ax.axhline(level, color="black", linestyle=":", linewidth=0.8)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("participants (N)")
+    ax.set_ylabel("power")
+    ax.set_title("Power of each planned test (bands: 95 % simulation interval)", fontsize=10)
+    ax.legend(frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
     ax.spines[["top", "right"]].set_visible(False)
     return ax

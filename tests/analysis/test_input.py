@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.definition import load_definition
+from analysis.definition import read_definition
 from analysis.errors import AnalysisInputError
 from analysis.exclusions import apply_exclusions
 from analysis.io import read_export
@@ -24,7 +24,7 @@ def test_read_export_types_columns(tutor_study):
     answers = tutor_study.answers
     assert list(answers["audio"].cat.categories) == ["neutral", "happy", "sad", "angry"]
     assert answers["rt_ms"].dtype.kind in "if"
-    assert tutor_study.definition["slug"] == "tutor"
+    assert tutor_study.definition.slug == "tutor"
     assert len(tutor_study.participants) == 10
 
 
@@ -231,7 +231,7 @@ def test_tiny_study_is_analysed_without_warnings(raw_answers, make_export, tmp_p
 
 def test_randomly_thinned_simulated_study_is_analysed(tmp_path, make_export):
     rng = np.random.default_rng(17)
-    definition = load_definition(EXPORT / "experiment.yaml")
+    definition = read_definition(EXPORT / "experiment.yaml")
     answers, participants = simulate_study(definition, n_participants=12, rng=rng)
     thinned = answers.loc[rng.random(len(answers)) > 0.3]
     participants["status"] = "started"
@@ -239,3 +239,40 @@ def test_randomly_thinned_simulated_study_is_analysed(tmp_path, make_export):
     analyze_export(export, tmp_path / "out", n_permutations=49, n_bootstrap=49, figures=False)
     cm = pd.read_csv(tmp_path / "out" / "tables" / "confusion.csv")
     assert cm["count"].sum() == (thinned["kind"] == "forced_choice").sum()
+
+
+def test_ids_spelt_with_dashes_for_underscores_are_read_as_the_definitions(
+    raw_answers, make_export, tmp_path
+):
+    pairwise = raw_answers["kind"] == "pairwise"
+    for column in ("chosen", "first", "response"):
+        raw_answers.loc[pairwise, column] = raw_answers.loc[pairwise, column].str.replace("_", "-")
+    fc = raw_answers["kind"] == "forced_choice"
+    raw_answers.loc[fc, "situation"] = raw_answers.loc[fc, "situation"].str.replace("_", "-")
+    study = read_export(make_export(raw_answers))
+    assert set(study.answers.loc[pairwise, "chosen"]) <= {
+        f"{e}_{c}" for e in ("happy", "angry", "sad") for c in ("bimodal", "unimodal")
+    }
+    assert list(study.answers["situation"].cat.categories) == [
+        "correct",
+        "same_mistake",
+        "different_mistake",
+    ]
+    assert any("'-' and '_' swapped" in note and "chosen" in note for note in study.notes)
+    out = tmp_path / "out"
+    analyze_export(
+        make_export(raw_answers, name="again"),
+        out,
+        figures=False,
+        n_permutations=19,
+        n_bootstrap=19,
+    )
+    preference = pd.read_csv(out / "tables" / "preference.csv")
+    assert preference.loc[preference["condition"] == "bimodal", "count"].tolist() == [2, 9, 5]
+    counts = pd.read_csv(out / "tables" / "context_counts.csv")
+    assert list(dict.fromkeys(counts["context"])) == [
+        "correct",
+        "same_mistake",
+        "different_mistake",
+    ]
+    assert "swapped" in (out / "report.html").read_text(encoding="utf-8")
