@@ -9,7 +9,8 @@ murmur for /m/); its start is the closure onset, its end the burst (the release)
 first voiced frame after it the voicing onset.
 
 The same path serves synthetic and recorded speech: it needs the samples and an approximate
-phone alignment (eSpeak's events, or a TextGrid), nothing else.
+phone alignment (eSpeak's events, or a TextGrid), nothing else. ``vowel_nuclei`` gives each
+vowel's acoustic midpoint (its energy centroid), against which the report measures the jaw.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from synthesis.phones import Phone
-from synthesis.visemes import viseme_or_silence
+from synthesis.visemes import VOWEL_VISEMES, viseme_or_silence
 
 # Viseme classes whose constriction is timed from the audio; the lips' classes are checked.
 LIP_VISEMES = ("PP", "FF")
@@ -121,6 +122,35 @@ def find_constrictions(
         bounds = (before[0] if before else -np.inf, after[0] if after else np.inf)
         found[index] = _continuant(index, phones[index], viseme, bounds, times, level)
     return [_with_voicing(found[i], voicing_t, voiced) for i in sorted(found)]
+
+
+@dataclass(frozen=True)
+class VowelNucleus:
+    """A vowel token: its segment (seconds) and its acoustic midpoint (energy centroid)."""
+
+    index: int
+    symbol: str
+    start: float
+    end: float
+    midpoint: float
+
+
+def vowel_nuclei(
+    samples: np.ndarray, sample_rate: int, phones: Sequence[Phone]
+) -> list[VowelNucleus]:
+    """Return each vowel's energy-weighted centre (its nucleus) within its segment."""
+    times, level = energy_db(samples, sample_rate)
+    nuclei = []
+    for index, phone in enumerate(phones):
+        if viseme_or_silence(phone.symbol) not in VOWEL_VISEMES:
+            continue
+        inside = (times >= phone.start) & (times <= phone.end)
+        if inside.sum() < 3:
+            continue
+        power = 10 ** (level[inside] / 10)
+        midpoint = float(np.sum(times[inside] * power) / np.sum(power))
+        nuclei.append(VowelNucleus(index, phone.symbol, phone.start, phone.end, midpoint))
+    return nuclei
 
 
 def align_to_acoustics(

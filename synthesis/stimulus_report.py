@@ -10,7 +10,8 @@ also marks the stricter check of the tests (closed within 20 ms of the closure o
 within one frame of the burst). Each distinct voice is measured (``synthesis.voice_measures``)
 and the emotions are compared with neutral beside the literature's directions.
 
-Files written: ``tokens.csv`` (one row per labial token), ``voices.csv`` (one row per distinct
+Files written: ``tokens.csv`` (one row per labial token), ``vowels.csv`` (per vowel the jaw's
+widest frame against the vowel's acoustic midpoint), ``voices.csv`` (one row per distinct
 audio file), ``voice_directions.csv`` (emotion x measure against neutral) and ``report.md``.
 """
 
@@ -24,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from synthesis.acoustics import find_constrictions
+from synthesis.acoustics import align_to_acoustics, find_constrictions, vowel_nuclei
 from synthesis.lipsync import ITU_ACCEPTABLE, ITU_DETECTABLE, av_offsets
 from synthesis.manifest import file_sha256
 from synthesis.phones import Phone
@@ -53,11 +54,24 @@ TOKEN_COLUMNS = (
 )
 
 
+VOWEL_COLUMNS = (
+    "clip",
+    "symbol",
+    "start_s",
+    "end_s",
+    "midpoint_s",
+    "jaw_peak_s",
+    "jaw_offset_ms",
+    "open_jaw",
+)
+
+
 @dataclass
 class StimulusReport:
     """What ``check_stimuli`` found: token rows, voice rows, direction rows, problems."""
 
     tokens: list[dict[str, Any]] = field(default_factory=list)
+    vowels: list[dict[str, Any]] = field(default_factory=list)
     voices: list[dict[str, Any]] = field(default_factory=list)
     directions: list[dict[str, Any]] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
@@ -73,8 +87,10 @@ class StimulusReport:
         return not self.failures and not self.problems
 
 
-def check_clip(track_path: Path, audio_path: Path) -> tuple[list[dict[str, Any]], VoiceMeasures]:
-    """Measure one clip: its labial tokens' AV offsets, and its voice."""
+def check_clip(
+    track_path: Path, audio_path: Path
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]], VoiceMeasures]:
+    """Measure one clip: its labial tokens' AV offsets, its vowels' jaw timing, its voice."""
     document = read_track_document(track_path)
     tracks = track_from_dict(document)
     phones = _alignment(track_path, document)
@@ -109,7 +125,37 @@ def check_clip(track_path: Path, audio_path: Path) -> tuple[list[dict[str, Any]]
                 "strict": strict,
             }
         )
-    return rows, measure_voice(samples, SAMPLE_RATE, phones)
+    return (
+        rows,
+        _vowel_rows(clip, tracks, samples, phones, constrictions),
+        measure_voice(samples, SAMPLE_RATE, phones),
+    )
+
+
+def _vowel_rows(clip, tracks, samples, phones, constrictions) -> list[dict[str, Any]]:
+    """Return per vowel the jaw's widest frame against the vowel's acoustic midpoint (ms)."""
+    aligned = align_to_acoustics(phones, constrictions)
+    jaw = tracks.track("open_jaw")
+    times = tracks.times
+    rows = []
+    for nucleus in vowel_nuclei(samples, SAMPLE_RATE, aligned):
+        inside = np.flatnonzero((times >= nucleus.start) & (times <= nucleus.end))
+        if len(inside) == 0:
+            continue
+        peak = float(times[inside[np.argmax(jaw[inside])]])
+        rows.append(
+            {
+                "clip": clip,
+                "symbol": nucleus.symbol,
+                "start_s": round(nucleus.start, 4),
+                "end_s": round(nucleus.end, 4),
+                "midpoint_s": round(nucleus.midpoint, 4),
+                "jaw_peak_s": round(peak, 4),
+                "jaw_offset_ms": round(1000 * (peak - nucleus.midpoint), 1),
+                "open_jaw": int(round(float(jaw[inside].max()))),
+            }
+        )
+    return rows
 
 
 def check_stimuli(directory: str | Path) -> StimulusReport:
@@ -136,11 +182,12 @@ def check_stimuli(directory: str | Path) -> StimulusReport:
             report.problems.append(f"{track_path.name}: no audio file beside it")
             continue
         try:
-            rows, voice = check_clip(track_path, audio)
+            rows, vowels, voice = check_clip(track_path, audio)
         except ValueError as error:
             report.problems.append(f"{track_path.name}: {error}")
             continue
         report.tokens.extend(rows)
+        report.vowels.extend(vowels)
         digest = file_sha256(audio)
         if digest in measured:
             continue  # the same voice paired with another face
@@ -159,6 +206,7 @@ def write_report(report: StimulusReport, out: str | Path, *, source: str = "") -
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     _write_csv(out / "tokens.csv", report.tokens, TOKEN_COLUMNS)
+    _write_csv(out / "vowels.csv", report.vowels, VOWEL_COLUMNS)
     voice_columns = ("audio", "voice_emotion", *VoiceMeasures.__dataclass_fields__)
     _write_csv(out / "voices.csv", report.voices, voice_columns)
     direction_columns = (
@@ -254,6 +302,14 @@ def _markdown(report: StimulusReport, source: str) -> str:
                 f"- {name} offset: median {np.median(values):.1f} ms, "
                 f"range {min(values):.1f} .. {max(values):.1f} ms"
             )
+    offsets = [v["jaw_offset_ms"] for v in report.vowels]
+    if offsets:
+        lines.append(
+            f"- vowels: {len(offsets)}; the jaw's widest frame against the vowel's acoustic "
+            f"midpoint (energy centroid): median {np.median(offsets):+.1f} ms, middle half "
+            f"{np.percentile(offsets, 25):+.1f} .. {np.percentile(offsets, 75):+.1f} ms "
+            "(reported, not checked)"
+        )
     for problem in report.problems:
         lines.append(f"- problem: {problem}")
     if report.failures:

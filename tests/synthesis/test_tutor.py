@@ -176,6 +176,10 @@ def test_every_labial_token_of_the_tutor_clips_is_in_sync(generated: tuple, tmp_
         assert abs(float(token["release_offset_ms"])) <= frame_ms, token
     report = (tmp_path / "report" / "report.md").read_text()
     assert "outside the detectability window: 0" in report
+    # The jaw opens widest near each vowel's acoustic midpoint (energy centroid).
+    with (tmp_path / "report" / "vowels.csv").open() as stream:
+        vowels = [float(v["jaw_offset_ms"]) for v in csv.DictReader(stream)]
+    assert len(vowels) > 500 and abs(np.median(vowels)) < 15
 
 
 def test_check_stimuli_fails_and_names_a_clip_whose_face_lags(
