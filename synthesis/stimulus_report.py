@@ -25,7 +25,13 @@ from typing import Any
 
 import numpy as np
 
-from synthesis.acoustics import align_to_acoustics, find_constrictions, vowel_nuclei
+from synthesis.acoustics import (
+    Constriction,
+    align_to_acoustics,
+    find_constrictions,
+    vowel_nuclei,
+)
+from synthesis.fap import FapTracks
 from synthesis.lipsync import ITU_ACCEPTABLE, ITU_DETECTABLE, av_offsets
 from synthesis.manifest import file_sha256
 from synthesis.phones import Phone
@@ -132,7 +138,13 @@ def check_clip(
     )
 
 
-def _vowel_rows(clip, tracks, samples, phones, constrictions) -> list[dict[str, Any]]:
+def _vowel_rows(
+    clip: str,
+    tracks: FapTracks,
+    samples: np.ndarray,
+    phones: list[Phone],
+    constrictions: list[Constriction],
+) -> list[dict[str, Any]]:
     """Return per vowel the jaw's widest frame against the vowel's acoustic midpoint (ms)."""
     aligned = align_to_acoustics(phones, constrictions)
     jaw = tracks.track("open_jaw")
