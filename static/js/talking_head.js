@@ -69,6 +69,8 @@ export const FAP_NAMES = [
   "raise_r_o_eyebrow", "squeeze_l_eyebrow", "squeeze_r_eyebrow", "close_t_l_eyelid",
   "close_t_r_eyelid", "close_b_l_eyelid", "close_b_r_eyelid", "raise_nose",
 ];
+// Every name the head draws, in the order tracks made by synthesis.face list them.
+const ALL_NAMES = [...FAP_NAMES, ...EXTRA_NAMES, ...MOTION_NAMES];
 
 let instanceCount = 0;
 
@@ -101,7 +103,7 @@ export function checkTrack(track) {
 
 /** Interpolate a track's FAP values at `seconds` (clamped to its first and last frame). */
 export function fapsAt(track, seconds) {
-  const faps = Object.fromEntries([...FAP_NAMES, ...EXTRA_NAMES, ...MOTION_NAMES].map((name) => [name, 0]));
+  const faps = Object.fromEntries(ALL_NAMES.map((name) => [name, 0]));
   const n = track.frames.length;
   if (n === 0) return faps;
   const position = clamp(seconds * track.fps, 0, n - 1);
@@ -346,7 +348,7 @@ export function createTalkingHead(container, options = {}) {
     stopIdle();
     lastTime = null;
     const from = { ...lastFaps };
-    const to = Object.fromEntries([...FAP_NAMES, ...EXTRA_NAMES, ...MOTION_NAMES].map((name) => [name, 0]));
+    const to = Object.fromEntries(ALL_NAMES.map((name) => [name, 0]));
     to.open_jaw = 20;
     let relaxMs = 1000;
     if (track && track.listening && Array.isArray(track.listening.frame)) {
@@ -365,9 +367,12 @@ export function createTalkingHead(container, options = {}) {
       const k = Math.min(1, (now - t0) / relaxMs);
       const ease = k * k * (3 - 2 * k);
       const pose = {};
-      for (const name of Object.keys(to)) pose[name] = (from[name] || 0) * (1 - ease) + to[name] * ease;
+      for (const name of Object.keys(to)) {
+        pose[name] = (from[name] || 0) * (1 - ease) + to[name] * ease;
+      }
       const s = (now - t0) / 1000;
-      pose.head_pitch += 1400 * Math.sin(2 * Math.PI * 0.21 * s) + 500 * Math.sin(2 * Math.PI * 0.07 * s);
+      pose.head_pitch += 1400 * Math.sin(2 * Math.PI * 0.21 * s) +
+        500 * Math.sin(2 * Math.PI * 0.07 * s);
       pose.head_yaw += 1200 * Math.sin(2 * Math.PI * 0.13 * s + 1);
       pose.head_roll += 700 * Math.sin(2 * Math.PI * 0.09 * s + 2);
       pose.open_jaw += 6 * Math.sin(2 * Math.PI * 0.25 * s); // breathing
@@ -387,8 +392,7 @@ export function createTalkingHead(container, options = {}) {
   }
 
   function drawFaps(input) {
-    const f = Object.fromEntries([...FAP_NAMES, ...EXTRA_NAMES, ...MOTION_NAMES]
-      .map((name) => [name, Number(input[name]) || 0]));
+    const f = Object.fromEntries(ALL_NAMES.map((name) => [name, Number(input[name]) || 0]));
     lastFaps = f;
     const m = mouthGeometry(f);
 
@@ -396,8 +400,8 @@ export function createTalkingHead(container, options = {}) {
     const pitch = f.head_pitch * ANGLE_UNIT;
     const yaw = f.head_yaw * ANGLE_UNIT;
     const roll = (f.head_roll * ANGLE_UNIT * 180) / Math.PI;
-    headGroup.setAttribute("transform",
-      `translate(${f1(yaw * HEAD_RADIUS)} ${f1(0.8 * pitch * HEAD_RADIUS)}) rotate(${f1(roll)} 200 400)`);
+    headGroup.setAttribute("transform", `translate(${f1(yaw * HEAD_RADIUS)} ` +
+      `${f1(0.8 * pitch * HEAD_RADIUS)}) rotate(${f1(roll)} 200 400)`);
     for (const side of ["l", "r"]) {
       const gx = f[`yaw_${side}_eyeball`] * ANGLE_UNIT * EYEBALL_RADIUS;
       const gy = f[`pitch_${side}_eyeball`] * ANGLE_UNIT * EYEBALL_RADIUS;
