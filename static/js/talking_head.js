@@ -321,7 +321,8 @@ export function createTalkingHead(container, options = {}) {
   }
   el("path", { d: separators.join(" "), stroke: COLOURS.toothLine, "stroke-width": 0.7 },
     cavityInner);
-  const cavityOutline = el("path", { fill: "none", stroke: "#7a2f33", "stroke-width": 1.2 }, headGroup);
+  const cavityOutline = el("path", { fill: "none", stroke: "#7a2f33", "stroke-width": 1.2 },
+    headGroup);
   const chinBoss = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 1.2,
     "stroke-linecap": "round", opacity: 0 }, headGroup);
   const chinCrease = el("path", { fill: "none", stroke: COLOURS.skinShade, "stroke-width": 2,
