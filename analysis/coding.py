@@ -9,9 +9,17 @@ import pandas as pd
 
 from analysis.errors import AnalysisInputError
 
+# The paper's order of its four emotions (Table 1's rows and columns). Without a definition
+# to follow, levels with these names come first in this order (docs/decisions.md).
+PAPER_EMOTIONS = ("neutral", "happy", "sad", "angry")
+
 
 def levels_of(values: pd.Series, levels: Sequence[str] | None = None) -> list[str]:
-    """Return the levels to use for a column: given ones, its categories, or sorted values.
+    """Return the levels to use for a column: given ones, its categories, or a found order.
+
+    Without given levels or categories (an export without a definition) the order is
+    :func:`found_order`: the paper's emotions first in its order, then the other values
+    in the order they first appear.
 
     Parameters
     ----------
@@ -21,12 +29,43 @@ def levels_of(values: pd.Series, levels: Sequence[str] | None = None) -> list[st
     Returns
     -------
     list of str
+
+    Examples
+    --------
+    >>> levels_of(pd.Series(["sad", "calm", "neutral", "bored", "sad"]))
+    ['neutral', 'sad', 'calm', 'bored']
     """
     if levels is not None:
         return [str(v) for v in levels]
     if isinstance(values.dtype, pd.CategoricalDtype):
         return [str(v) for v in values.cat.categories]
-    return sorted(str(v) for v in pd.unique(values.dropna()) if str(v) != "")
+    return found_order(values)
+
+
+def found_order(values: Sequence[str] | pd.Series) -> list[str]:
+    """Order the distinct non-empty values: the paper's emotions first, then first appearance.
+
+    The app's export writes each participant's answers in the definition's trial order, so
+    first appearance follows the declared levels there; alphabetical order would put
+    ``angry`` before ``neutral`` and ``snr_10`` before ``snr_5``.
+
+    Parameters
+    ----------
+    values : sequence of str or Series
+
+    Returns
+    -------
+    list of str
+
+    Examples
+    --------
+    >>> found_order(["angry", "happy", "Neutral", "angry"])
+    ['Neutral', 'happy', 'angry']
+    """
+    seen = [str(v) for v in pd.unique(pd.Series(values, dtype=object).dropna()) if str(v) != ""]
+    rank = {name: i for i, name in enumerate(PAPER_EMOTIONS)}
+    known = sorted((v for v in seen if v.lower() in rank), key=lambda v: rank[v.lower()])
+    return known + [v for v in seen if v.lower() not in rank]
 
 
 def codes_of(values: pd.Series, levels: Sequence[str], *, column: str) -> np.ndarray:

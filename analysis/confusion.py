@@ -41,7 +41,7 @@ def confusion_table(
     labels : sequence of str, optional
         Response labels in order (default: the audio levels).
     audio_levels, visual_levels, context_levels : sequence of str, optional
-        Level orders (default: the column's categories, else sorted values).
+        Level orders (default: the column's categories, else :func:`analysis.coding.found_order`).
         Without ``labels`` the responses are the audio levels (the visual ones without audio).
 
     Returns

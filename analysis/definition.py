@@ -158,6 +158,24 @@ def factor_roles(definition: Definition | None) -> dict[str, str | None]:
     return {name: f.role for name, f in definition.spec.factors.items()}
 
 
+def forced_choice_trial_ids(definition: Definition | None) -> list[str]:
+    """Return the trial ids of every forced-choice block (practice too), in definition order.
+
+    Parameters
+    ----------
+    definition : Definition or None
+
+    Returns
+    -------
+    list of str
+        Empty without a definition.
+    """
+    if definition is None:
+        return []
+    ids = (t.id for b in forced_choice_blocks(definition) for t in definition.trials[b.id])
+    return list(dict.fromkeys(ids))
+
+
 def choice_labels(definition: Definition | None) -> list[str]:
     """Return the choice ids of the first forced-choice block, in their declared order.
 

@@ -11,6 +11,7 @@ from analysis.definition import (
     canonical_ids,
     choice_labels,
     factor_levels,
+    forced_choice_trial_ids,
     pairwise_spec,
     read_definition,
     spelling_key,
@@ -207,10 +208,21 @@ def _to_levels(values: pd.Series, levels: list[str], column: str) -> pd.Series:
 
 
 def _check_forced_choice(df: pd.DataFrame, definition: Definition | None, notes: list[str]) -> None:
+    rows = df["kind"] == "forced_choice"
+    trials = forced_choice_trial_ids(definition)
+    if trials and rows.any():
+        df.loc[rows, "trial"] = _respelt(
+            df.loc[rows, "trial"], trials, "forced-choice trials", notes
+        )
+        unknown = sorted(set(df.loc[rows, "trial"]) - set(trials))
+        if unknown:
+            raise AnalysisInputError(
+                f"answers.csv: unknown trial id(s) {unknown[:5]} in forced-choice answers "
+                f"({len(unknown)} in all; the definition's trials are e.g. {trials[:3]})"
+            )
     labels = choice_labels(definition)
     if not labels:
         return
-    rows = df["kind"] == "forced_choice"
     df.loc[rows, "response"] = _respelt(
         df.loc[rows, "response"], labels, "forced-choice responses", notes
     )

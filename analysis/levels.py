@@ -36,7 +36,8 @@ def level_table(
     labels : sequence of str
         Response labels in order.
     levels : sequence of str, optional
-        The factor's levels in order (default: its categories, else sorted values).
+        The factor's levels in order (default: its categories, else
+        :func:`analysis.coding.found_order`).
     carriers : mapping of str to str, optional
         Channel name (``audio``, ``visual``) -> factor column, for the channels that carry
         the categories.

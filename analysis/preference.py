@@ -12,8 +12,34 @@ from scipy import stats
 from statsmodels.stats.descriptivestats import sign_test
 from statsmodels.tools.sm_exceptions import PerfectSeparationWarning, SingularMatrixWarning
 
+from analysis.coding import found_order
+from analysis.definition import PairwiseSpec
 from analysis.errors import AnalysisInputError, InsufficientDataError
 from analysis.multiple import adjust_p
+
+
+def pairwise_order(
+    df: pd.DataFrame, spec: PairwiseSpec | None, *, pair: str = "pair"
+) -> tuple[list[str], list[str]]:
+    """Return the conditions and pairs in the definition's order, else in a found order.
+
+    Parameters
+    ----------
+    df : DataFrame
+        Pairwise answers (columns ``pair`` and ``chosen_condition``).
+    spec : PairwiseSpec or None
+        The definition's pairwise block, when there is one.
+    pair : str
+
+    Returns
+    -------
+    (list of str, list of str)
+        Conditions and pairs; without a definition, :func:`analysis.coding.found_order` of
+        the answers (the paper's emotion names first, then first appearance).
+    """
+    if spec is not None:
+        return list(spec.conditions), list(spec.pairs)
+    return found_order(df["chosen_condition"]), found_order(df[pair])
 
 
 def _check(df: pd.DataFrame, columns: Sequence[str]) -> None:
@@ -59,8 +85,8 @@ def preference_table(
     0.0215
     """
     _check(df, [pair, condition])
-    conditions = list(conditions) if conditions else sorted(df[condition].unique())
-    pairs = list(pairs) if pairs else sorted(df[pair].unique())
+    conditions = list(conditions) if conditions else found_order(df[condition])
+    pairs = list(pairs) if pairs else found_order(df[pair])
     counts = (
         df.groupby([pair, condition], observed=True)
         .size()
@@ -129,7 +155,7 @@ def position_table(
     _check(df, [pair, first, chosen])
     picked_first = df[chosen].astype(str) == df[first].astype(str)
     rows = []
-    groups = [(pid, picked_first[df[pair] == pid]) for pid in sorted(df[pair].unique())]
+    groups = [(pid, picked_first[df[pair] == pid]) for pid in found_order(df[pair])]
     groups.append(("all pairs", picked_first))
     repeated = df.groupby(participant).size().max() > 1 if participant in df else False
     for pid, flags in groups:

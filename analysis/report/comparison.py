@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis import channels, compare, plots, recognition
+from analysis import channels, compare, plots, preference, recognition
 from analysis.definition import pairwise_spec
 from analysis.errors import AnalysisInputError
 from analysis.io import Study, read_export
@@ -333,8 +333,7 @@ def _preference(writer: Writer, a: Inputs, b: Inputs, paired: bool) -> None:
             header=compare.COMPARE_PREFERENCE_COLUMNS,
         )
         return
-    conditions = list(spec.conditions) if spec else sorted(pa["chosen_condition"].unique())
-    pairs = list(spec.pairs) if spec else sorted(pa["pair"].unique())
+    conditions, pairs = preference.pairwise_order(pa, spec)
     writer.text("Preference", "Share of participants choosing each condition, per pair.")
     writer.table(
         "compare_preference",

@@ -32,7 +32,8 @@ class Inputs:
     """The answers and settings shared by the sections; ``cm`` is set by the confusion section.
 
     ``levels`` holds the levels of every factor in the definition's order (found in the
-    answers, sorted, only for a factor the definition does not declare).
+    answers, in :func:`analysis.coding.found_order`, only for a factor the definition does not
+    declare).
     """
 
     study: Study

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis import plots, power
+from analysis import plots, power, preference
 from analysis.definition import pairwise_spec
 from analysis.io import read_export
 from analysis.report import DEFAULT_SEED, library_versions, prepare
@@ -78,8 +78,7 @@ def plan_export(
     stimulus = roles.audio if congruent else next(iter(carriers.values()), None)
     pw = inp.kept.loc[inp.kept["kind"] == "pairwise"]
     spec = pairwise_spec(study.definition)
-    conditions = list(spec.conditions) if spec else sorted(pw["chosen_condition"].unique())
-    pairs = list(spec.pairs) if spec else sorted(pw["pair"].unique())
+    conditions, pairs = preference.pairwise_order(pw, spec)
     fc = inp.kept.loc[inp.kept["kind"] == "forced_choice"]
     tests = power.planned_tests(
         fc,

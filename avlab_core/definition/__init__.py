@@ -18,6 +18,7 @@ from avlab_core.definition.loading import load_definition
 from avlab_core.definition.model import Clip, Definition, Trial
 from avlab_core.definition.schema import (
     DEFAULT_DEMOGRAPHICS,
+    FACTOR_ROLES,
     ID_PATTERN,
     LANGUAGES,
     SLUG_PATTERN,
@@ -29,6 +30,7 @@ from avlab_core.definition.schema import (
     ExclusionRule,
     Factor,
     FactorialSpec,
+    FactorRole,
     ForcedChoiceBlock,
     Option,
     Order,
@@ -43,6 +45,7 @@ from avlab_core.definition.schema import (
 
 __all__ = [
     "DEFAULT_DEMOGRAPHICS",
+    "FACTOR_ROLES",
     "ID_PATTERN",
     "LANGUAGES",
     "SLUG_PATTERN",
@@ -57,6 +60,7 @@ __all__ = [
     "ExclusionRule",
     "Factor",
     "FactorialSpec",
+    "FactorRole",
     "ForcedChoiceBlock",
     "Issue",
     "Option",

@@ -6,7 +6,7 @@ block can check on its own; cross-references are checked in ``checks``."""
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
 from pydantic import (
     BaseModel,
@@ -98,8 +98,8 @@ DEFAULT_DEMOGRAPHICS: tuple[Question, ...] = (
 # levels named like the choices they should be answered with; ``context``: the situation the
 # target is judged in; ``speaker`` / ``nuisance``: a factor the answers are broken down by but
 # that carries no category to recognise (who speaks, which sentence, which talking head).
-FACTOR_ROLES = ("audio", "visual", "context", "speaker", "nuisance")
 FactorRole = Literal["audio", "visual", "context", "speaker", "nuisance"]
+FACTOR_ROLES: tuple[str, ...] = get_args(FactorRole)
 
 
 class Factor(_Model):

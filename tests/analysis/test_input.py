@@ -276,3 +276,73 @@ def test_ids_spelt_with_dashes_for_underscores_are_read_as_the_definitions(
         "different_mistake",
     ]
     assert "swapped" in (out / "report.html").read_text(encoding="utf-8")
+
+
+def test_trial_ids_spelt_with_dashes_for_underscores_are_read_and_unknown_ones_refused(
+    raw_answers, make_export
+):
+    fc = raw_answers["kind"] == "forced_choice"
+    assert raw_answers.loc[fc, "trial"].str.contains("same_mistake").any()
+    respelt = raw_answers.copy()
+    respelt.loc[fc, "trial"] = respelt.loc[fc, "trial"].str.replace("_", "-")
+    study = read_export(make_export(respelt))
+    declared = {t.id for t in study.definition.trials["identification"] if not t.practice}
+    assert set(study.answers.loc[fc, "trial"]) == declared
+    assert any("forced-choice trials" in note and "swapped" in note for note in study.notes)
+
+    raw_answers.loc[raw_answers.index[fc][4], "trial"] = "correct-happy-surprised"
+    with pytest.raises(AnalysisInputError, match=r"unknown trial id.*correct-happy-surprised"):
+        read_export(make_export(raw_answers, name="unknown"))
+
+
+def test_factor_roles_are_the_core_definitions(tmp_path):
+    from avlab_core.definition import FACTOR_ROLES, load_definition
+
+    assert FACTOR_ROLES == ("audio", "visual", "context", "speaker", "nuisance")
+    text = (EXPORT / "experiment.yaml").read_text(encoding="utf-8")
+    for role in FACTOR_ROLES:
+        one = text.replace("    role: context\n", f"    role: {role}\n", 1)
+        if role in ("audio", "visual"):
+            continue  # two factors with one channel role is the analysis's error, not the core's
+        assert load_definition(one).spec.factors["situation"].role == role
+    with pytest.raises(Exception, match="role"):
+        load_definition(text.replace("    role: context\n", "    role: weather\n", 1))
+
+
+def test_levels_without_a_definition_follow_the_papers_emotions_then_first_appearance(
+    raw_answers, make_export, tmp_path
+):
+    from analysis.coding import found_order
+
+    assert found_order(["sad", "snr_10", "angry", "neutral", "snr_5", "sad"]) == [
+        "neutral",
+        "sad",
+        "angry",
+        "snr_10",
+        "snr_5",
+    ]
+    # The app's export writes answers in the definition's trial order: first appearance
+    # gives the declared situations, which alphabetical order would not.
+    first_seen = ["correct", "same_mistake", "different_mistake"]
+    fc = raw_answers["kind"] == "forced_choice"
+    assert list(dict.fromkeys(raw_answers.loc[fc, "situation"])) == first_seen
+    out = tmp_path / "out"
+    analyze_export(
+        make_export(raw_answers, definition=False),
+        out,
+        audio_factor="audio",
+        visual_factor="visual",
+        context_factor="situation",
+        figures=False,
+        n_permutations=19,
+        n_bootstrap=19,
+    )
+    cm = pd.read_csv(out / "tables" / "confusion.csv")
+    order = ["neutral", "happy", "sad", "angry"]
+    assert list(dict.fromkeys(cm["audio"])) == order
+    assert list(dict.fromkeys(cm["visual"])) == order
+    assert list(dict.fromkeys(cm["response"])) == order
+    counts = pd.read_csv(out / "tables" / "context_counts.csv")
+    assert list(dict.fromkeys(counts["context"])) == first_seen
+    preference = pd.read_csv(out / "tables" / "preference.csv")
+    assert list(dict.fromkeys(preference["pair"])) == ["happy", "sad", "angry"]

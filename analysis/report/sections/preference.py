@@ -36,10 +36,8 @@ def write(writer: Writer, inp: Inputs) -> None:
                 if kind == "table" or writer.figures:
                     writer.skip(kind, name, caption, reason)
         return
-    conditions = list(spec.conditions) if spec else sorted(pw["chosen_condition"].unique())
-    pairs = [
-        p for p in (spec.pairs if spec else sorted(pw["pair"].unique())) if p in set(pw["pair"])
-    ]
+    conditions, declared = preference.pairwise_order(pw, spec)
+    pairs = [p for p in declared if p in set(pw["pair"])]
     table = preference.preference_table(pw, conditions=conditions, pairs=pairs)
     position = preference.position_table(pw)
     first = position.set_index("pair")
