@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -66,6 +66,39 @@ def context_counts(
     out["expected"] = expected.ravel()
     out["adjusted_residual"] = residuals.ravel()
     return out
+
+
+def figure4_responses(labels: Sequence[str], ties: Mapping[str, str]) -> list[str]:
+    """Return the responses the paper's Figure 4 draws, in its order.
+
+    The paper draws the emotions the situations call for (tot-happy, tot-angry, tot-sad:
+    situations 1, 2, 3), not the neutral answers. With the contexts tied to emotions
+    (:func:`analysis.definition.context_emotions`) those emotions in the contexts' order;
+    otherwise every response except a ``neutral`` one, in the labels' order.
+
+    Parameters
+    ----------
+    labels : sequence of str
+        The response labels in order.
+    ties : mapping of str to str
+        Context level -> the emotion it calls for (may be empty).
+
+    Returns
+    -------
+    list of str
+
+    Examples
+    --------
+    >>> labels = ["neutral", "happy", "sad", "angry"]
+    >>> figure4_responses(labels, {"correct": "happy", "same": "angry", "other": "sad"})
+    ['happy', 'angry', 'sad']
+    >>> figure4_responses(labels, {})
+    ['happy', 'sad', 'angry']
+    """
+    if ties:
+        return list(dict.fromkeys(ties.values()))
+    emotional = [r for r in labels if r.lower() != "neutral"]
+    return emotional or list(labels)
 
 
 def _expected_and_residuals(table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

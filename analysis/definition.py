@@ -176,6 +176,45 @@ def forced_choice_trial_ids(definition: Definition | None) -> list[str]:
     return list(dict.fromkeys(ids))
 
 
+def context_emotions(
+    definition: Definition | None, *, context: str, channels: list[str], labels: list[str]
+) -> dict[str, str]:
+    """Return the emotion each context level calls for, where the design says so.
+
+    The tutor design says it through its pairwise block: each pair fixes a situation and
+    the emotion of the voice (``{situation: correct, audio: happy}``). A level is tied to an
+    emotion when every pair naming it gives the same choice label in a channel factor.
+
+    Parameters
+    ----------
+    definition : Definition or None
+    context : str
+        The context factor.
+    channels : list of str
+        The channel factors (audio, visual) whose levels may name a choice.
+    labels : list of str
+        The forced-choice labels.
+
+    Returns
+    -------
+    dict of str to str
+        Context level -> label; empty unless every level of the context is tied to exactly
+        one label and no two levels to the same one.
+    """
+    levels = factor_levels(definition).get(context, [])
+    found: dict[str, set[str]] = {}
+    for block in pairwise_blocks(definition):
+        for pair in block.pairs:
+            level = pair.levels.get(context)
+            named = {pair.levels[c] for c in channels if pair.levels.get(c) in labels}
+            if level is not None and named:
+                found.setdefault(level, set()).update(named)
+    ties = {level: next(iter(e)) for level, e in found.items() if len(e) == 1}
+    if not levels or set(ties) != set(levels) or len(set(ties.values())) < len(ties):
+        return {}
+    return {level: ties[level] for level in levels}
+
+
 def choice_labels(definition: Definition | None) -> list[str]:
     """Return the choice ids of the first forced-choice block, in their declared order.
 

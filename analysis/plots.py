@@ -58,8 +58,14 @@ def _grouped_bars(
     *,
     marked=lambda group, label: False,
     title: str = "response",
+    names: Mapping[str, str] | None = None,
+    extra: Sequence = (),
 ) -> dict[str, np.ndarray]:
-    """Draw one bar per label within each group; return the bars' x positions per label."""
+    """Draw one bar per label within each group; return the bars' x positions per label.
+
+    ``names`` gives the legend text of a label (default: the label); ``extra`` holds more
+    legend handles, drawn after the labels' (what an outline or a mark means).
+    """
     width = 0.8 / len(labels)
     positions = {}
     for j, label in enumerate(labels):
@@ -77,9 +83,10 @@ def _grouped_bars(
         positions[label] = x
     from matplotlib.patches import Patch
 
-    handles = [Patch(facecolor=colors[label], label=label) for label in labels]
+    names = names or {}
+    handles = [Patch(facecolor=colors[label], label=names.get(label, label)) for label in labels]
     ax.legend(
-        handles=handles,
+        handles=[*handles, *extra],
         title=title,
         frameon=False,
         loc="upper left",
@@ -168,6 +175,9 @@ def plot_confusion(cm: pd.DataFrame, *, colors: Mapping[str, str] | None = None,
 def plot_context_bias(
     counts: pd.DataFrame,
     *,
+    responses: Sequence[str] | None = None,
+    context_names: Mapping[str, str] | None = None,
+    legend_title: str = "context",
     colors: Mapping[str, str] | None = None,
     critical: float = 1.96,
     ax=None,
@@ -176,12 +186,19 @@ def plot_context_bias(
 
     As in the paper, the groups are the responses ("tot-happy", "tot-angry"...) and within
     each group one bar per context level in the definition's order (situation 1, 2, 3). A
-    ``+`` or ``-`` above a bar marks an adjusted residual beyond ``critical``.
+    ``+`` or ``\u2212`` above a bar marks an adjusted residual beyond ``critical``.
 
     Parameters
     ----------
     counts : DataFrame
         Output of :func:`analysis.context.context_counts`.
+    responses : sequence of str, optional
+        The responses to draw, in order (default: every response). The paper draws three:
+        happy, angry, sad (see :func:`analysis.context.figure4_responses`).
+    context_names : mapping of str to str, optional
+        Legend text per context level (the paper's "Sit1-hap"; default: the level).
+    legend_title : str
+        The context factor's name.
     colors : mapping of str to str, optional
         Colour per context level (default: a colour-blind-safe sequence).
     critical : float
@@ -192,17 +209,28 @@ def plot_context_bias(
     -------
     matplotlib Axes
     """
+    from matplotlib.patches import Patch
+
     ax = _axes(ax)
-    contexts, labels = _ordered(counts["context"]), _ordered(counts["response"])
+    contexts = _ordered(counts["context"])
+    labels = list(responses) if responses is not None else _ordered(counts["response"])
     colors = colors or dict(zip(contexts, CONTEXT_COLOURS * len(contexts), strict=False))
     data = counts.set_index(["context", "response"])
+    shown = data.loc[data.index.get_level_values("response").isin(labels), "adjusted_residual"]
+    marks = Patch(
+        facecolor="none",
+        edgecolor="none",
+        label=f"+ / \u2212: adjusted residual\nbeyond \u00b1{critical}",
+    )
     positions = _grouped_bars(
         ax,
         labels,
         contexts,
         lambda r, c: int(data.loc[(c, r), "count"]),
         colors,
-        title="context",
+        title=legend_title,
+        names=context_names,
+        extra=[marks] if (shown.abs() > critical).any() else [],
     )
     for c, xs in positions.items():
         for xi, r in zip(xs, labels, strict=True):
@@ -219,13 +247,10 @@ def plot_context_bias(
                     fontweight="bold",
                 )
     ax.set_xticks(np.arange(len(labels)), [f"tot-{r}" for r in labels])
-    ax.set_ylabel("responses (count)")
+    ax.set_ylabel("number of responses")
     ax.set_xlabel("response")
-    ax.set_title(
-        f"Total responses per emotion in each context (+/\u2212: adjusted residual "
-        f"beyond \u00b1{critical})",
-        fontsize=10,
-    )
+    ax.margins(y=0.08)
+    ax.set_title(f"Total number of responses for each emotion in each {legend_title}")
     return ax
 
 
@@ -250,6 +275,12 @@ def plot_channel_recognition(
     levels, labels = _ordered(rec["varying"]), _ordered(rec["response"])
     colors = colors or emotion_colors(labels)
     data = rec.set_index(["varying", "response"])["percent"].fillna(0)
+    from matplotlib.patches import Patch
+
+    channel = "face" if rec["varying_channel"].iloc[0] == "visual" else "voice"
+    outline = Patch(
+        facecolor="white", edgecolor="black", linewidth=1.5, label=f"matches the {channel}"
+    )
     _grouped_bars(
         ax,
         levels,
@@ -257,8 +288,8 @@ def plot_channel_recognition(
         lambda lv, r: float(data.loc[(lv, r)]),
         colors,
         marked=lambda lv, r: lv == r,
+        extra=[outline],
     )
-    channel = "face" if rec["varying_channel"].iloc[0] == "visual" else "voice"
     ax.set_xticks(np.arange(len(levels)), [f"{channel} {lv}" for lv in levels])
     ax.set_ylim(0, 100)
     ax.set_ylabel("responses (%)")
@@ -267,7 +298,13 @@ def plot_channel_recognition(
 
 
 def plot_response_distribution(
-    cm: pd.DataFrame, *, audio: str, visual: str, colors: Mapping[str, str] | None = None, ax=None
+    cm: pd.DataFrame,
+    *,
+    audio: str,
+    visual: str,
+    colors: Mapping[str, str] | None = None,
+    annotate: bool = False,
+    ax=None,
 ):
     """Draw the response distribution of one stimulus (the paper's Figures 7a and 7b).
 
@@ -278,6 +315,8 @@ def plot_response_distribution(
     audio, visual : str
         The stimulus's levels.
     colors : mapping of str to str, optional
+    annotate : bool
+        Write each bar's percent and count above it (the single figures; not the grid).
     ax : matplotlib Axes, optional
 
     Returns
@@ -288,19 +327,28 @@ def plot_response_distribution(
     cell = cm.loc[(cm["audio"].astype(str) == audio) & (cm["visual"].astype(str) == visual)]
     labels = _ordered(cell["response"])
     colors = colors or emotion_colors(labels)
-    ax.bar(
+    percent = cell["percent"].fillna(0).to_numpy()
+    bars = ax.bar(
         range(len(labels)),
-        cell["percent"].fillna(0),
+        percent,
         color=[colors[r] for r in labels],
         edgecolor="black",
         linewidth=0.5,
     )
+    if annotate:
+        ax.bar_label(
+            bars,
+            [f"{p:.0f} % ({c})" for p, c in zip(percent, cell["count"], strict=True)],
+            padding=2,
+            fontsize=9,
+        )
     names = [r + ("\n(face)" if r == visual else "\n(voice)" if r == audio else "") for r in labels]
-    ax.set_xticks(range(len(labels)), names, fontsize=8)
+    ax.set_xticks(range(len(labels)), names, fontsize=9)
+    ax.tick_params(axis="y", labelsize=9)
     ax.set_ylim(0, 100)
     n = int(cell["n"].iloc[0]) if len(cell) else 0
-    ax.set_title(f"face {visual} / voice {audio} (n = {n})", fontsize=9)
-    ax.set_ylabel("responses (%)", fontsize=8)
+    ax.set_title(f"face {visual} / voice {audio} (n = {n})", fontsize=10)
+    ax.set_ylabel("responses (%)", fontsize=9)
     ax.spines[["top", "right"]].set_visible(False)
     return ax
 

@@ -85,3 +85,61 @@ def test_emotion_colours_are_fixed_and_distinct():
     assert colours["angry"] == plots.emotion_colors(["angry"])["angry"]
     assert len(set(colours.values())) == 6
     assert np.all([c.startswith("#") for c in colours.values()])
+
+
+def _legend(ax) -> list[str]:
+    return [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+def _ticks(ax) -> list[str]:
+    return [t.get_text() for t in ax.get_xticklabels()]
+
+
+def test_figures_4_to_7_are_grouped_and_ordered_as_the_papers(fc, tutor_study, table1_counts):
+    """Figure 4: tot-happy, tot-angry, tot-sad with Sit1-hap, Sit2-ang, Sit3-sad; 5/6: the
+    varying channel's levels in Table 1's order; 7a/7b: the paper's counts on the bars."""
+    from matplotlib.figure import Figure
+
+    from analysis.definition import context_emotions
+
+    labels = ["neutral", "happy", "sad", "angry"]
+    ties = context_emotions(
+        tutor_study.definition, context="situation", channels=["audio", "visual"], labels=labels
+    )
+    assert ties == {"correct": "happy", "same_mistake": "angry", "different_mistake": "sad"}
+    counts = context.context_counts(fc, context="situation", labels=labels)
+    names = {"correct": "1 correct (happy)", "same_mistake": "2 same_mistake (angry)"}
+    names["different_mistake"] = "3 different_mistake (sad)"
+    ax = plots.plot_context_bias(
+        counts,
+        responses=context.figure4_responses(labels, ties),
+        context_names=names,
+        legend_title="situation",
+        ax=Figure().add_subplot(),
+    )
+    assert _ticks(ax) == ["tot-happy", "tot-angry", "tot-sad"]
+    assert _legend(ax)[:3] == list(names.values())
+    assert ax.get_legend().get_title().get_text() == "situation"
+    first_series = [p.get_height() for p in ax.patches[:3]]
+    in_correct = counts.loc[counts["context"] == "correct"].set_index("response")["count"]
+    assert first_series == [in_correct[r] for r in ("happy", "angry", "sad")]
+
+    cm = confusion.confusion_table(fc, labels=labels)
+    for fixed, channel in (("audio", "face"), ("visual", "voice")):
+        rec = confusion.channel_recognition(cm, fixed=fixed, level="neutral")
+        ax = plots.plot_channel_recognition(rec, title="t", ax=Figure().add_subplot())
+        assert _ticks(ax) == [f"{channel} {e}" for e in labels]
+        assert _legend(ax) == [*labels, f"matches the {channel}"]
+
+    paper = table1_counts.set_index(["audio", "visual", "response"])["count"]
+    for voice, face in (("happy", "sad"), ("sad", "happy")):
+        ax = plots.plot_response_distribution(
+            cm, audio=voice, visual=face, annotate=True, ax=Figure().add_subplot()
+        )
+        shown = [t.get_text() for t in ax.texts]
+        assert shown == [
+            f"{100 * paper[(voice, face, r)] / 30:.0f} % ({paper[(voice, face, r)]})"
+            for r in labels
+        ]
+        assert _ticks(ax)[labels.index(face)].endswith("(face)")
+        assert _ticks(ax)[labels.index(voice)].endswith("(voice)")

@@ -50,6 +50,9 @@ def test_every_table_in_three_formats_and_every_figure_in_two(report):
     assert {
         "confusion",
         "context_bias",
+        "context_bias_all_responses",
+        "incongruent_face_sad_voice_happy",
+        "incongruent_face_happy_voice_sad",
         "channel_neutral_voice",
         "channel_neutral_face",
         "incongruent_following",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pandas as pd
 
 from analysis import context, plots
+from analysis.definition import context_emotions
 from analysis.report.inputs import Inputs
 from analysis.report.writer import Writer, drawn
 
@@ -85,9 +86,53 @@ def write(writer: Writer, inp: Inputs) -> None:
             ),
             "Context bias per stimulus (exploratory)",
         )
-    writer.figure(
-        "context_bias",
-        lambda: drawn((8, 4.5), plots.plot_context_bias, counts),
-        "Figure 4: responses per emotion in each context, bars in the definition's order "
-        "of the contexts (+/-: adjusted residual beyond 1.96).",
+    _figures(writer, inp, counts)
+
+
+def _figures(writer: Writer, inp: Inputs, counts: pd.DataFrame) -> None:
+    """Write Figure 4 as the paper draws it, and every response (neutral too) beside it."""
+    factor = inp.roles.context or "context"
+    ties = context_emotions(
+        inp.study.definition,
+        context=factor,
+        channels=list(inp.roles.channels.values()),
+        labels=inp.labels,
     )
+    contexts = list(dict.fromkeys(counts["context"].astype(str)))
+    names = {
+        level: f"{i} {level}" + (f" ({ties[level]})" if level in ties else "")
+        for i, level in enumerate(contexts, start=1)
+    }
+    shown = context.figure4_responses(inp.labels, ties)
+    why = (
+        "the emotions the contexts call for, in the contexts' order"
+        if ties
+        else "every response but the neutral one"
+    )
+    for name, responses, caption in (
+        (
+            "context_bias",
+            shown,
+            f"Figure 4: total number of responses for each emotion in each {factor} "
+            f"({why}, as the paper draws it; +/-: adjusted residual beyond 1.96).",
+        ),
+        (
+            "context_bias_all_responses",
+            list(inp.labels),
+            f"Every response per {factor}, neutral included (not one of the paper's figures).",
+        ),
+    ):
+        if name == "context_bias_all_responses" and responses == shown:
+            continue
+        writer.figure(
+            name,
+            lambda responses=responses: drawn(
+                (8, 4.5),
+                plots.plot_context_bias,
+                counts,
+                responses=responses,
+                context_names=names,
+                legend_title=factor,
+            ),
+            caption,
+        )

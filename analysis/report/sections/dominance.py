@@ -103,6 +103,7 @@ def write(writer: Writer, inp: Inputs) -> None:
                     audio=voice,
                     visual=face,
                     colors=inp.colors,
+                    annotate=True,
                 ),
                 f"Figure {figure}: distribution of the responses to face {face} / voice {voice}.",
             )
