@@ -329,7 +329,7 @@ def _paired_arcsine_test(hu: np.ndarray, pc: np.ndarray) -> tuple[float, float, 
 
 
 def agreement_table(pooled_counts: np.ndarray) -> pd.DataFrame:
-    """Report overall accuracy and chance-corrected agreement on congruent stimuli.
+    """Report overall accuracy and chance-corrected agreement of intended category and answer.
 
     Parameters
     ----------
@@ -356,7 +356,7 @@ def agreement_table(pooled_counts: np.ndarray) -> pd.DataFrame:
     k = c.shape[0]
     total = c.sum()
     if total == 0:
-        raise InsufficientDataError("agreement: no congruent answers")
+        raise InsufficientDataError("agreement: no answers")
     if k < 2:
         # Without a definition the labels are those in the answers: one label means no
         # alternative, and every chance correction is 0/0.
@@ -369,7 +369,7 @@ def agreement_table(pooled_counts: np.ndarray) -> pd.DataFrame:
     kappa = (accuracy - expected) / (1 - expected) if expected < 1 else float("nan")
     pi = accuracy * (k - 1) / (1 + accuracy * (k - 2))
     rows = [
-        ("overall accuracy P", accuracy, 1 / k, f"N = {int(total)} congruent answers"),
+        ("overall accuracy P", accuracy, 1 / k, f"N = {int(total)} answers"),
         ("chance-corrected accuracy", (accuracy - 1 / k) / (1 - 1 / k), 0.0, "(P - 1/k)/(1 - 1/k)"),
         ("Cohen's kappa", kappa, 0.0, f"Pe = {expected:.3f}"),
         ("Rosenthal-Rubin pi", pi, 0.5, "chance .5 for every k"),
