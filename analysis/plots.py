@@ -18,6 +18,9 @@ CHANNEL_NAMES = {"pV": "follows face", "pA": "follows voice", "pO": "neither"}
 # Context levels (Tol's "muted" scheme): apart from the emotion colours, since the bars of
 # Figure 4 are contexts within each response.
 CONTEXT_COLOURS = ["#332288", "#88CCEE", "#117733", "#DDCC77", "#CC6677", "#AA4499"]
+# The level the report gives a channel the study does not have (one bar group, no label).
+ABSENT_CHANNEL = "-"
+ABSENT = {"", ABSENT_CHANNEL}  # confusion tables write an absent channel's level as ""
 MUTED = [*CONTEXT_COLOURS, "#44AA99", "#999933", "#882255", "#000000"]
 
 
@@ -143,24 +146,32 @@ def plot_confusion(cm: pd.DataFrame, *, colors: Mapping[str, str] | None = None,
                 )
                 bottom += h
         centre = i * (len(visual) + 1) + (len(visual) - 1) / 2
-        ax.text(centre, -16, f"voice {a}", ha="center", va="top", fontsize=10, fontweight="bold")
-    ax.set_xticks(xs, [f"face\n{t}" for t in ticks], fontsize=8)
+        if a not in ABSENT:
+            ax.text(
+                centre, -16, f"voice {a}", ha="center", va="top", fontsize=10, fontweight="bold"
+            )
+    face = [f"face\n{t}" if t not in ABSENT else "" for t in ticks]
+    ax.set_xticks(xs, face, fontsize=8)
     ax.set_ylim(0, 100)
     ax.set_ylabel("responses (%)")
     ax.set_title("Responses per stimulus")
     from matplotlib.patches import Patch
 
     handles = [Patch(facecolor=colors[r], edgecolor="white", label=r) for r in labels]
-    handles += [
-        Patch(facecolor="white", edgecolor="black", linewidth=1.8, label="matches face"),
-        Patch(
-            facecolor="white",
-            edgecolor="black",
-            linewidth=1.8,
-            linestyle="--",
-            label="matches voice",
-        ),
-    ]
+    if not set(visual) <= ABSENT:
+        handles.append(
+            Patch(facecolor="white", edgecolor="black", linewidth=1.8, label="matches face")
+        )
+    if not set(audio) <= ABSENT:
+        handles.append(
+            Patch(
+                facecolor="white",
+                edgecolor="black",
+                linewidth=1.8,
+                linestyle="--",
+                label="matches voice",
+            )
+        )
     ax.legend(
         handles=handles,
         title="response",

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.io import Study
+from analysis.plots import ABSENT_CHANNEL
 from analysis.roles import Roles
 from analysis.support import Support
 
@@ -56,7 +57,7 @@ class Inputs:
         """Return the forced-choice answers kept, with a placeholder for a missing channel."""
         fc = self.kept.loc[self.kept["kind"] == "forced_choice"]
         if self.roles.audio is None or self.roles.visual is None:
-            fc = fc.assign(**{NO_CHANNEL: "-"})
+            fc = fc.assign(**{NO_CHANNEL: ABSENT_CHANNEL})
         return fc
 
     def column(self, channel: str) -> str:
@@ -66,7 +67,7 @@ class Inputs:
     def channel_levels(self, channel: str) -> list[str]:
         """Return a channel's levels (``["-"]`` for a channel the study does not have)."""
         factor = self.roles.channel(channel)
-        return self.levels[factor] if factor else ["-"]
+        return self.levels[factor] if factor else [ABSENT_CHANNEL]
 
     @property
     def carriers(self) -> dict[str, str]:

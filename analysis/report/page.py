@@ -7,7 +7,7 @@ import json
 import re
 from typing import Any
 
-from analysis.report.writer import Writer
+from analysis.report.writer import Writer, prose
 
 CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",sans-serif;max-width:1100px;margin:2em auto;
@@ -23,7 +23,7 @@ figure{margin:1em 0}figure svg{max-width:100%;height:auto}
 figcaption,.files{font-size:.8em;color:#555}
 nav a{margin-right:1em}.meta{font-size:.8em;color:#555;white-space:pre-wrap;overflow-wrap:anywhere}
 .not-computed,.warning,.not-computed-summary{color:#8a4b00}
-.left-out{color:#555;font-style:italic}
+.left-out{color:#555;font-style:italic}code.flag{white-space:nowrap;font-style:normal}
 .table table{margin:0}.table{border:1px solid #eee;padding:0 .3em}
 """
 
@@ -50,7 +50,7 @@ def summary(writer: Writer) -> str:
     """List, at the top of the page, what was not computed and what warned."""
     items = [
         f"<li>{html.escape(entry['kind'])} {html.escape(entry['name'])}: not computed: "
-        f"{html.escape(entry['reason'])}</li>"
+        f"{prose(entry['reason'])}</li>"
         for entry in writer.not_computed
     ] + [
         f"<li>{html.escape(entry['kind'])} {html.escape(entry['name'])}: computed with a "
@@ -58,7 +58,7 @@ def summary(writer: Writer) -> str:
         for entry in writer.warned
     ]
     left_out = "".join(
-        f"<li>{html.escape(entry['topic'])}: {html.escape(entry['reason'])}</li>"
+        f"<li>{html.escape(entry['topic'])}: {prose(entry['reason'])}</li>"
         for entry in writer.design_left_out
     )
     design = (

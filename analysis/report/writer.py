@@ -20,6 +20,22 @@ import pandas as pd
 from analysis.errors import InsufficientDataError
 from analysis.tables import to_html, to_latex, to_markdown
 
+# A command-line flag and its argument ("--audio-factor NAME"): kept on one line, since a
+# browser otherwise breaks "--" across lines and the reader copies "-" and "-audio-factor".
+_FLAG = re.compile(r"--[a-z][a-z-]*(?: [A-Z]+\b)?")
+
+
+def prose(text: str) -> str:
+    """Return ``text`` escaped for HTML, with command-line flags set as unbreakable code.
+
+    Examples
+    --------
+    >>> prose("give --audio-factor NAME <here>")
+    'give <code class="flag">--audio-factor NAME</code> &lt;here&gt;'
+    """
+    return _FLAG.sub(lambda m: f'<code class="flag">{m.group(0)}</code>', html.escape(text))
+
+
 T = TypeVar("T")
 # Warnings about the code rather than the data: not recorded in the report, passed on.
 PASSED_ON = (DeprecationWarning, PendingDeprecationWarning, FutureWarning)
@@ -85,7 +101,7 @@ class Writer:
         self.not_computed.append({"kind": kind, "name": name, "reason": reason})
         self.html_parts.append(
             f'<p class="not-computed"><strong>{html.escape(caption)}</strong>: not computed: '
-            f"{html.escape(reason)}</p>"
+            f"{prose(reason)}</p>"
         )
         if header is not None:
             self.table(name, pd.DataFrame(columns=header), caption, show=False)
@@ -157,14 +173,14 @@ class Writer:
         if heading:
             anchor = re.sub(r"[^a-z0-9]+", "-", heading.lower()).strip("-")
             self.html_parts.append(f'<h2 id="{anchor}">{html.escape(heading)}</h2>')
-        self.html_parts += [f"<p>{html.escape(p)}</p>" for p in paragraphs]
+        self.html_parts += [f"<p>{prose(p)}</p>" for p in paragraphs]
 
     def left_out(self, heading: str, topic: str, reason: str) -> None:
         """Write a section that the design does not support: its heading and the reason."""
         self.design_left_out.append({"topic": topic, "reason": reason})
         self.text(heading)
         self.html_parts.append(
-            f'<p class="left-out">{html.escape(reason[:1].upper() + reason[1:])}: left out '
+            f'<p class="left-out">{prose(reason[:1].upper() + reason[1:])}: left out '
             "for this design.</p>"
         )
 

@@ -7,7 +7,6 @@ and analysed end to end.
 
 from __future__ import annotations
 
-import html
 import json
 import re
 from pathlib import Path
@@ -18,6 +17,7 @@ import pytest
 
 from analysis.definition import read_definition
 from analysis.report import analyze_export
+from analysis.report.writer import prose
 from analysis.synthetic import simulate_study
 
 FAST = {"n_permutations": 99, "n_bootstrap": 99}
@@ -130,7 +130,9 @@ def test_speaker_design_report_says_why_for_each_section_left_out(speaker_report
     for heading in ("Confusion matrix", "Answers per factor level", "Recognition per channel"):
         assert heading in headings
     for entry in meta["left_out"]:
-        assert html.escape(entry["reason"][1:]) in page
+        assert prose(entry["reason"][1:]) in page
+    # A flag is one unbreakable piece of code, never split as "-" / "-audio-factor".
+    assert '<code class="flag">--audio-factor NAME</code>' in page
     assert "no factor has the audio role" in page
     assert "no answers to congruent stimuli" not in page
     assert "follows the voice" not in page.lower()

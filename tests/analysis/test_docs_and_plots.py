@@ -143,3 +143,14 @@ def test_figures_4_to_7_are_grouped_and_ordered_as_the_papers(fc, tutor_study, t
         ]
         assert _ticks(ax)[labels.index(face)].endswith("(face)")
         assert _ticks(ax)[labels.index(voice)].endswith("(voice)")
+
+
+def test_confusion_figure_of_one_channel_names_only_that_channel(fc):
+    from matplotlib.figure import Figure
+
+    labels = ["neutral", "happy", "sad", "angry"]
+    cm = confusion.confusion_table(fc, visual="visual", audio=None, labels=labels)
+    ax = plots.plot_confusion(cm, ax=Figure().add_subplot())
+    assert _legend(ax) == [*labels, "matches face"]
+    assert _ticks(ax) == [f"face\n{e}" for e in labels]
+    assert not [t.get_text() for t in ax.texts if t.get_text().startswith("voice")]

@@ -8,7 +8,6 @@ checked against numbers worked out here from answers.csv.
 
 from __future__ import annotations
 
-import html
 import json
 import warnings
 from collections.abc import Callable
@@ -23,6 +22,7 @@ from scipy import stats
 
 from analysis.errors import AnalysisInputError, InsufficientDataError
 from analysis.report import _Writer, analyze_export
+from analysis.report.writer import prose
 
 FAST = {"n_permutations": 99, "n_bootstrap": 99}
 LEADING = {
@@ -104,7 +104,7 @@ def _check_always_written(result: Analysed) -> None:
         table = result.table(name)
         assert list(table.columns[: len(columns)]) == columns, name
     for entry in result.meta["not_computed"]:
-        assert f"not computed: {html.escape(entry['reason'])}" in result.page, entry
+        assert f"not computed: {prose(entry['reason'])}" in result.page, entry
     # Degenerate data must be caught by guards, not turn into library warnings.
     assert result.meta["warnings"] == []
 

@@ -77,7 +77,12 @@ def write(writer: Writer, inp: Inputs) -> None:
         writer.text(
             None,
             "Accuracy and chance-corrected agreement between intended category and answer "
-            "(Cohen's kappa), over the congruent stimuli and over all answers per channel.",
+            "(Cohen's kappa), "
+            + (
+                "over the congruent stimuli and over all answers per channel."
+                if inp.support.supports("congruent_recognition")
+                else "over all answers per channel."
+            ),
         )
         writer.table(
             "agreement",

@@ -20,6 +20,10 @@ def write(writer: Writer, inp: Inputs) -> None:
         lambda: survey.participant_summary(inp.study.participants, inp.kept),
         "Participants",
     )
+    if inp.excluded.empty:
+        writer.text(None, "The definition names no exclusion rules: no answer was dropped.")
+        writer.table("exclusions", inp.excluded, "Exclusions per rule", show=False)
+        return
     writer.text(
         None,
         "Answers are dropped when the export's excluded column names a rule; rules "
