@@ -65,6 +65,8 @@ def configure_settings(app: Flask, config: type[Config] | dict[str, Any] | None)
         app.config["SECRET_KEY"] = _instance_secret(Path(app.instance_path))
     if os.environ.get("AVLAB_SECURE_COOKIES") == "1":
         app.config["SESSION_COOKIE_SECURE"] = True
+    if os.environ.get("AVLAB_MAX_UPLOAD_MB"):
+        app.config["MAX_UPLOAD_MB"] = int(os.environ["AVLAB_MAX_UPLOAD_MB"])
     if not app.config.get("MEDIA_FOLDER"):
         app.config["MEDIA_FOLDER"] = str(Path(app.instance_path) / "media")
 

@@ -22,6 +22,8 @@ class Config:
     # A started, unfinished session counts for list assignment for this long (psiTurk's cutoff).
     ASSIGNMENT_RECENT_MINUTES = 60
     MEDIA_FOLDER: str | None = None  # None -> <instance>/media
+    MAX_UPLOAD_MB = 200  # per file uploaded in the console (AVLAB_MAX_UPLOAD_MB)
+    ABANDONED_MINUTES = 30  # the monitor counts a session without activity this long abandoned
     TESTING = False
 
 

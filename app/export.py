@@ -31,6 +31,16 @@ EXPORT_FORMAT = "avlab-export/1"
 # pure and importable from here; it must not import the app).
 LEADING_COLUMNS = ANSWER_COLUMNS
 PARTICIPANT_TAIL = ("started_at", "completed_at", "status", "list")
+# Who recruited the participant and under which ids, whether it was a pilot, which version of
+# the definition they ran (DESIGN.md, participants.csv).
+RECRUITMENT_COLUMNS = (
+    "recruitment",
+    "external_id",
+    "study_id",
+    "session_id",
+    "pilot",
+    "definition_version",
+)
 
 
 def answer_columns(definition: Definition) -> list[str]:
@@ -40,7 +50,12 @@ def answer_columns(definition: Definition) -> list[str]:
 
 def participant_columns(definition: Definition) -> list[str]:
     """Return the header of participants.csv."""
-    return ["participant", *(q.id for q in definition.spec.demographics), *PARTICIPANT_TAIL]
+    return [
+        "participant",
+        *(q.id for q in definition.spec.demographics),
+        *PARTICIPANT_TAIL,
+        *RECRUITMENT_COLUMNS,
+    ]
 
 
 def iso(value: datetime | None) -> str:
@@ -110,8 +125,17 @@ def answer_row(
     ]
 
 
+def _kept(query: sa.Select, include_pilot: bool) -> sa.Select:
+    """Leave pilot and preview sessions out unless asked for."""
+    return query if include_pilot else query.where(Participant.pilot.is_(False))
+
+
 def iter_answer_rows(
-    session: Session, experiment: Experiment, *, practice: bool = False
+    session: Session,
+    experiment: Experiment,
+    *,
+    practice: bool = False,
+    include_pilot: bool = False,
 ) -> Iterator[list[str]]:
     """Yield the experiment's answer rows, by participant then session order."""
     definition = definition_of(experiment)
@@ -124,6 +148,7 @@ def iter_answer_rows(
         .order_by(Participant.public_id, Presentation.seq)
         .execution_options(yield_per=2000)
     )
+    query = _kept(query, include_pilot)
     for public_id, presentation, answer in session.execute(query):
         yield answer_row(
             definition,
@@ -135,8 +160,13 @@ def iter_answer_rows(
         )
 
 
-def iter_participant_rows(session: Session, experiment: Experiment) -> Iterator[list[str]]:
+def iter_participant_rows(
+    session: Session, experiment: Experiment, *, include_pilot: bool = False
+) -> Iterator[list[str]]:
     """Yield one participants.csv row per participant who started."""
+    from app.services.studies import version_at, versions_of
+
+    versions = versions_of(session, experiment)
     definition = definition_of(experiment)
     questions = [q.id for q in definition.spec.demographics]
     query = (
@@ -147,7 +177,7 @@ def iter_participant_rows(session: Session, experiment: Experiment) -> Iterator[
         )
         .order_by(Participant.public_id)
     )
-    for p in session.scalars(query):
+    for p in session.scalars(_kept(query, include_pilot)):
         answers = p.demographics or {}
         yield [
             p.public_id,
@@ -156,6 +186,12 @@ def iter_participant_rows(session: Session, experiment: Experiment) -> Iterator[
             iso(p.completed_at),
             p.status,
             p.list_id or "",
+            p.recruitment or "",
+            p.external_id or "",
+            p.study_id or "",
+            p.session_id or "",
+            _flag(p.pilot),
+            str(version_at(versions, p.started_at)),
         ]
 
 
@@ -185,22 +221,33 @@ def _describe(path: Path, rows: int | None) -> ExportedFile:
     return ExportedFile(path.name, rows, path.stat().st_size, digest)
 
 
-def write_export(session: Session, experiment: Experiment, out_dir: Path) -> list[ExportedFile]:
-    """Write the self-describing export folder of one experiment; return what was written."""
+def write_export(
+    session: Session, experiment: Experiment, out_dir: Path, *, include_pilot: bool = False
+) -> list[ExportedFile]:
+    """Write the self-describing export folder of one experiment; return what was written.
+
+    Pilot and preview sessions are left out of every file unless ``include_pilot``.
+    """
     definition = definition_of(experiment)
     out_dir.mkdir(parents=True, exist_ok=True)
     files = []
     columns = answer_columns(definition)
-    n = _write_csv(out_dir / "answers.csv", columns, iter_answer_rows(session, experiment))
+    n = _write_csv(
+        out_dir / "answers.csv",
+        columns,
+        iter_answer_rows(session, experiment, include_pilot=include_pilot),
+    )
     files.append(_describe(out_dir / "answers.csv", n))
     n = _write_csv(
-        out_dir / "practice.csv", columns, iter_answer_rows(session, experiment, practice=True)
+        out_dir / "practice.csv",
+        columns,
+        iter_answer_rows(session, experiment, practice=True, include_pilot=include_pilot),
     )
     files.append(_describe(out_dir / "practice.csv", n))
     n = _write_csv(
         out_dir / "participants.csv",
         participant_columns(definition),
-        iter_participant_rows(session, experiment),
+        iter_participant_rows(session, experiment, include_pilot=include_pilot),
     )
     files.append(_describe(out_dir / "participants.csv", n))
     (out_dir / "experiment.yaml").write_text(experiment.definition_yaml, encoding="utf-8")
@@ -209,6 +256,8 @@ def write_export(session: Session, experiment: Experiment, out_dir: Path) -> lis
         "format": EXPORT_FORMAT,
         "experiment": experiment.slug,
         "definition_sha256": experiment.definition_sha256,
+        "definition_version": experiment.definition_version,
+        "include_pilot": include_pilot,
         "factors": list(definition.factor_names),
         "files": [f.__dict__ for f in files],
     }

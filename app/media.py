@@ -91,6 +91,11 @@ def _probe_file(path: str, mtime_ns: int, size: int) -> str:
     return result.stderr
 
 
+def describe_streams(path: Path) -> str:
+    """Return ffmpeg's description of a file's container and streams (its stderr of ``-i``)."""
+    return _probe(path)
+
+
 def _has_video(path: Path) -> bool:
     return bool(re.search(r"Stream #\S+.*: Video: (?!mjpeg|png)", _probe(path)))
 

@@ -77,6 +77,13 @@ class Experiment(db.Model):
     is_open: Mapped[bool] = mapped_column(default=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    # Raised by an edit once participants have started (the previous texts are kept in
+    # ExperimentVersion); participants.csv tags each participant with the version they ran.
+    definition_version: Mapped[int] = mapped_column(default=1)
+    # Read-only and hidden from the studies list; recruitment is closed.
+    archived_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    # Recruiting-service settings of the study (Prolific codes, the SONA credit URL).
+    recruitment_settings: Mapped[dict[str, Any] | None] = mapped_column(sa.JSON)
 
     owner: Mapped[User] = relationship(back_populates="experiments")
     clips: Mapped[list[ClipRecord]] = relationship(
@@ -129,8 +136,52 @@ class RecruitmentLink(db.Model):
     token: Mapped[str] = mapped_column(sa.String(64), unique=True)
     quota: Mapped[int | None]
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    revoked_at: Mapped[datetime | None] = mapped_column(UTCDateTime)  # answers 404 after
 
     experiment: Mapped[Experiment] = relationship()
+
+
+class ExperimentVersion(db.Model):
+    """A definition text a study ran under; a new one is kept for each edit after a start."""
+
+    __tablename__ = "experiment_version"
+    __table_args__ = (sa.UniqueConstraint("experiment_id", "version"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    experiment_id: Mapped[int] = mapped_column(sa.ForeignKey("experiment.id", ondelete="CASCADE"))
+    version: Mapped[int]
+    definition_yaml: Mapped[str] = mapped_column(sa.Text)
+    definition_sha256: Mapped[str] = mapped_column(sa.String(64))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class ExperimentShare(db.Model):
+    """Another experimenter's access to a study: ``editor`` (may change it) or ``viewer``."""
+
+    __tablename__ = "experiment_share"
+    __table_args__ = (sa.UniqueConstraint("experiment_id", "user_id"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    experiment_id: Mapped[int] = mapped_column(sa.ForeignKey("experiment.id", ondelete="CASCADE"))
+    user_id: Mapped[int] = mapped_column(sa.ForeignKey("user.id", ondelete="CASCADE"), index=True)
+    role: Mapped[str] = mapped_column(sa.String(16))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+    user: Mapped[User] = relationship()
+
+
+class UploadedMedia(db.Model):
+    """A file uploaded in the console for a study, under the name its definition uses."""
+
+    __tablename__ = "uploaded_media"
+    __table_args__ = (sa.UniqueConstraint("experiment_id", "name"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    experiment_id: Mapped[int] = mapped_column(sa.ForeignKey("experiment.id", ondelete="CASCADE"))
+    name: Mapped[str] = mapped_column(sa.String(255))
+    media_id: Mapped[int] = mapped_column(sa.ForeignKey("media_file.id"))
+    probe: Mapped[dict[str, Any] | None] = mapped_column(sa.JSON)  # container, codecs, size...
+    warnings: Mapped[list[str] | None] = mapped_column(sa.JSON)
+    uploaded_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+    media: Mapped[MediaFile] = relationship()
 
 
 class Participant(db.Model):
@@ -153,6 +204,12 @@ class Participant(db.Model):
     public_id: Mapped[str] = mapped_column(sa.String(32))
     recruitment_link_id: Mapped[int | None] = mapped_column(sa.ForeignKey("recruitment_link.id"))
     external_id: Mapped[str | None] = mapped_column(sa.String(128))
+    # The recruiting service (prolific, sona, mturk...) and its study and session ids.
+    recruitment: Mapped[str | None] = mapped_column(sa.String(16))
+    study_id: Mapped[str | None] = mapped_column(sa.String(128))
+    session_id: Mapped[str | None] = mapped_column(sa.String(128))
+    # Pilot and preview sessions of the experimenters: left out of the export by default.
+    pilot: Mapped[bool] = mapped_column(default=False)
     status: Mapped[str] = mapped_column(sa.String(16), default="invited")
     list_id: Mapped[str | None] = mapped_column(sa.String(128))
     seed: Mapped[int | None] = mapped_column(sa.BigInteger)

@@ -23,6 +23,7 @@ from app.definition import (
 )
 from app.models import Answer, ClipRecord, MediaFile, Participant, Presentation
 from app.services.definitions import definition_of
+from app.services.recruitment import completion_for
 
 MediaUrl = Callable[[MediaFile], str]
 
@@ -138,7 +139,6 @@ def runner_document(
         for p, aid in rows
     ]
     answered = sum(1 for i in items if i["answered"])
-    completion = definition.spec.completion
     return {
         "participant": participant.public_id,
         "status": participant.status,
@@ -148,11 +148,5 @@ def runner_document(
         "items": items,
         "answered": answered,
         "total": len(items),
-        "completion": {
-            "message": completion.message,
-            "code": completion.code,
-            "redirect_url": completion.redirect_url,
-        }
-        if participant.status == "completed"
-        else None,
+        "completion": completion_for(participant) if participant.status == "completed" else None,
     }

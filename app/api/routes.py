@@ -15,7 +15,7 @@ from app.models import MediaFile, Participant
 from app.runner_payload import runner_document
 from app.services import answers as answer_svc
 from app.services import participants as participant_svc
-from app.services.definitions import definition_of
+from app.services.recruitment import completion_for
 
 TOKEN_HEADER = "X-Avlab-Token"
 
@@ -78,8 +78,7 @@ def post_answer() -> tuple[Response, int]:
     recorded = answer_svc.record_answer(db.session, participant, _json_body())
     completion = None
     if recorded.completed:
-        spec = definition_of(participant.experiment).spec.completion
-        completion = {"message": spec.message, "code": spec.code, "redirect_url": spec.redirect_url}
+        completion = completion_for(participant)
     body = {
         "answer_id": recorded.answer.id,
         "seq": recorded.answer.presentation.seq,

@@ -1,7 +1,18 @@
-"""Experimenter pages (login and a first overview; the full console comes later)."""
+"""The experimenter console: studies, media, pilots, recruitment, monitor, data, team."""
 
 from flask import Blueprint
 
 bp = Blueprint("experimenter", __name__)
 
-from app.experimenter import routes  # noqa: E402,F401  (routes attach themselves to bp)
+# The views attach themselves to bp; one module per group of pages.
+from app.experimenter import (  # noqa: E402,F401
+    common,
+    data_pages,
+    media_pages,
+    monitor_pages,
+    pilot_pages,
+    recruitment_pages,
+    routes,
+    studies,
+    team_pages,
+)

@@ -1,10 +1,8 @@
-"""Experimenter login and the overview of one's own experiments."""
+"""Experimenter login and logout (the console's pages are in the modules beside this one)."""
 
 from __future__ import annotations
 
-import sqlalchemy as sa
 from flask import (
-    Response,
     current_app,
     flash,
     g,
@@ -14,12 +12,11 @@ from flask import (
     session,
     url_for,
 )
-from flask_login import current_user, login_required, login_user, logout_user
+from flask_login import login_user, logout_user
 from werkzeug.wrappers import Response as WerkzeugResponse
 
 from app.experimenter import bp
 from app.extensions import db, limiter
-from app.models import Experiment, Participant
 from app.services.accounts import authenticate
 
 
@@ -51,31 +48,3 @@ def logout() -> WerkzeugResponse:
     logout_user()
     session.clear()
     return redirect(url_for("experimenter.login"), code=303)
-
-
-@bp.get("/")
-@login_required
-def index() -> Response | str:
-    """List the signed-in experimenter's experiments with their progress."""
-    counts = dict(
-        db.session.execute(
-            sa.select(Participant.experiment_id, sa.func.count())
-            .where(Participant.status == "completed")
-            .group_by(Participant.experiment_id)
-        ).all()
-    )
-    started = dict(
-        db.session.execute(
-            sa.select(Participant.experiment_id, sa.func.count())
-            .where(Participant.status == "started")
-            .group_by(Participant.experiment_id)
-        ).all()
-    )
-    experiments = db.session.scalars(
-        sa.select(Experiment)
-        .where(Experiment.owner_id == current_user.id)
-        .order_by(Experiment.slug)
-    ).all()
-    return render_template(
-        "experimenter/index.html", experiments=experiments, completed=counts, started=started
-    )

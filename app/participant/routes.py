@@ -24,8 +24,7 @@ from app.participant import bp
 from app.runner_payload import question_doc
 from app.services import participants as svc
 from app.services.definitions import definition_of
-
-EXTERNAL_ID_PARAMS = ("pid", "PROLIFIC_PID", "participant", "workerId")
+from app.services.recruitment import arrival_from, completion_for
 
 
 def _token_limit() -> str:
@@ -76,7 +75,10 @@ def landing(token: str) -> Response:
         )
     else:
         page = render_template(
-            "participant/complete.html", p=participant, spec=spec, completion=spec.completion
+            "participant/complete.html",
+            p=participant,
+            spec=spec,
+            completion=completion_for(participant),
         )
     return _no_store(make_response(page))
 
@@ -126,20 +128,23 @@ def start(token: str) -> Response | WerkzeugResponse:
 def join(token: str) -> WerkzeugResponse:
     """Mint (or find again) a participant for an open recruitment link and send them on."""
     link = db.session.scalar(sa.select(RecruitmentLink).where(RecruitmentLink.token == token))
-    if link is None:
+    if link is None or link.revoked_at is not None:
         g.language = "en"
         abort(404, description="not_found")
     experiment = db.session.get(Experiment, link.experiment_id)
     assert experiment is not None
     g.language = experiment.language
-    external = next((request.args[p] for p in EXTERNAL_ID_PARAMS if request.args.get(p)), None)
+    arrival = arrival_from(request.args)
     cookie = f"avlab_join_{link.id}"
     try:
         participant = svc.join(
             db.session,
             link,
-            external_id=(external or "")[:128] or None,
+            external_id=arrival.external_id,
             known_token=request.cookies.get(cookie),
+            recruitment=arrival.recruitment,
+            study_id=arrival.study_id,
+            session_id=arrival.session_id,
         )
     except ApiError as exc:
         key = {"study_full": "error.full", "study_closed": "error.closed"}.get(exc.code)

@@ -83,11 +83,15 @@ def join(
     *,
     external_id: str | None = None,
     known_token: str | None = None,
+    recruitment: str | None = None,
+    study_id: str | None = None,
+    session_id: str | None = None,
 ) -> Participant:
     """Return the participant for a visitor of an open link, minting one if needed.
 
     A browser that already joined (``known_token`` from its cookie) or a recruiting-service id
     seen before (``external_id``) gets its own session back instead of a second one.
+    ``recruitment``, ``study_id`` and ``session_id`` are the recruiting service's name and ids.
     """
     experiment = session.get(Experiment, link.experiment_id)
     assert experiment is not None
@@ -126,6 +130,9 @@ def join(
             public_id=f"P{_next_public_number(session, experiment):04d}",
             recruitment_link_id=link.id,
             external_id=external_id,
+            recruitment=recruitment,
+            study_id=study_id,
+            session_id=session_id,
         )
         session.add(participant)
         session.commit()

@@ -1,0 +1,104 @@
+"""What every console view needs: the study with the user's role, who acts, the media store,
+rendering with the breadcrumb, refusals as console pages (or JSON for the scripts)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from flask import current_app, flash, g, render_template, request
+from flask_login import current_user
+
+from app.errors import ApiError
+from app.experimenter import bp
+from app.extensions import db
+from app.i18n import catalogue, translate
+from app.media import MediaStore
+from app.models import Experiment, User
+from app.services import access
+
+# The pages of a study in the navigation: (endpoint, catalogue key, role needed to see it).
+STUDY_PAGES = (
+    ("experimenter.study", "console.nav.overview", "viewer"),
+    ("experimenter.definition", "console.nav.definition", "viewer"),
+    ("experimenter.media", "console.nav.media", "viewer"),
+    ("experimenter.pilot", "console.nav.pilot", "viewer"),
+    ("experimenter.recruitment", "console.nav.recruitment", "viewer"),
+    ("experimenter.monitor", "console.nav.monitor", "viewer"),
+    ("experimenter.data", "console.nav.data", "viewer"),
+    ("experimenter.team", "console.nav.team", "viewer"),
+    ("experimenter.log", "console.nav.log", "viewer"),
+)
+
+
+def actor() -> User:
+    """Return the signed-in account."""
+    return current_user._get_current_object()  # type: ignore[attr-defined,no-any-return]
+
+
+def ip() -> str | None:
+    """Return the client's address for the audit log."""
+    return request.remote_addr
+
+
+def study(slug: str, need: str = "viewer", *, writable: bool = False) -> Experiment:
+    """Return the study if the signed-in account may act on it (404/403/409 otherwise)."""
+    experiment = access.study_for(db.session, actor(), slug, need, writable=writable)
+    g.study = experiment
+    g.role = access.role_of(db.session, actor(), experiment)
+    return experiment
+
+
+def may(need: str) -> bool:
+    """Return whether the signed-in account has at least ``need`` on the current study."""
+    return access.allows(getattr(g, "role", None), need)
+
+
+def store() -> MediaStore:
+    """Return the media store."""
+    return MediaStore(Path(current_app.config["MEDIA_FOLDER"]))
+
+
+def reports_root() -> Path:
+    """Return the folder where background reports are kept."""
+    return Path(current_app.instance_path) / "reports"
+
+
+def page(template: str, *, status: int = 200, **context: Any) -> tuple[str, int]:
+    """Render a console page (the study's navigation when a study is set)."""
+    return (
+        render_template(
+            f"experimenter/{template}",
+            study=getattr(g, "study", None),
+            role=getattr(g, "role", None),
+            study_pages=STUDY_PAGES,
+            may=may,
+            console_strings={
+                k: v
+                for k, v in catalogue("en").items()
+                if k.startswith(("console.js.", "console.status."))
+            },
+            **context,
+        ),
+        status,
+    )
+
+
+def note(key: str, **values: Any) -> None:
+    """Show a message from the catalogue on the next page."""
+    flash(translate(getattr(g, "language", "en"), key, **values))
+
+
+def wants_json() -> bool:
+    """Return whether the caller is a console script (it asks for JSON)."""
+    return request.accept_mimetypes.best == "application/json" or request.path.endswith(".json")
+
+
+@bp.errorhandler(ApiError)
+def _refused(exc: ApiError) -> Any:
+    db.session.rollback()
+    if wants_json():
+        return {"error": exc.code, "message": exc.message}, exc.status
+    if exc.status == 404:
+        g.study = None  # a study one may not see is not named, not even in the breadcrumb
+    return page("refused.html", status=exc.status, error=exc)

@@ -1,0 +1,165 @@
+"""Console pages of the studies themselves: the list, a new study, its overview, its
+definition (edited in the browser), archiving and deletion."""
+
+from __future__ import annotations
+
+import sqlalchemy as sa
+from flask import redirect, request, url_for
+from flask_login import login_required
+from werkzeug.wrappers import Response
+
+from app.definition import DefinitionError, Issue
+from app.experimenter import bp
+from app.experimenter.common import actor, ip, note, page, store, study
+from app.extensions import db
+from app.models import Participant
+from app.services import access, audit, studies
+from app.services.uploads import missing_clips
+
+MAX_DEFINITION_BYTES = 2 * 1024 * 1024
+
+
+def _status_counts(experiment_ids: list[int]) -> dict[int, dict[str, int]]:
+    rows = db.session.execute(
+        sa.select(Participant.experiment_id, Participant.status, sa.func.count())
+        .where(Participant.experiment_id.in_(experiment_ids), Participant.pilot.is_(False))
+        .group_by(Participant.experiment_id, Participant.status)
+    ).all()
+    out: dict[int, dict[str, int]] = {}
+    for experiment_id, status, n in rows:
+        out.setdefault(experiment_id, {})[status] = n
+    return out
+
+
+@bp.get("/")
+@login_required
+def index() -> tuple[str, int]:
+    """List the studies the account may see (own, shared; all for the administrator)."""
+    archived = request.args.get("archived") == "1"
+    visible = access.visible_studies(db.session, actor(), archived=archived)
+    return page(
+        "studies.html",
+        visible=visible,
+        counts=_status_counts([v.experiment.id for v in visible]),
+        archived=archived,
+    )
+
+
+def _definition_text() -> str:
+    upload = request.files.get("file")
+    if upload is not None and upload.filename:
+        data = upload.read(MAX_DEFINITION_BYTES + 1)
+        if len(data) > MAX_DEFINITION_BYTES:
+            raise DefinitionError([Issue("", None, "larger than 2 MB")], upload.filename)
+        try:
+            return data.decode("utf-8").replace("\r\n", "\n")
+        except UnicodeDecodeError:
+            raise DefinitionError([Issue("", None, "not UTF-8 text")], upload.filename) from None
+    return request.form.get("definition", "").replace("\r\n", "\n")
+
+
+@bp.route("/new", methods=["GET", "POST"])
+@login_required
+def new_study() -> tuple[str, int] | Response:
+    """Create a study from a pasted or uploaded YAML definition."""
+    text, error = "", None
+    if request.method == "POST":
+        try:
+            text = _definition_text()
+            experiment = studies.create_study(db.session, text, owner=actor(), ip=ip())
+        except DefinitionError as exc:
+            db.session.rollback()
+            error = exc
+        else:
+            note("console.flash.created", slug=experiment.slug)
+            return redirect(url_for("experimenter.media", slug=experiment.slug), code=303)
+    return page("new.html", text=text, error=error, status=422 if error else 200)
+
+
+@bp.get("/s/<slug>/", endpoint="study")
+@login_required
+def study_page(slug: str) -> tuple[str, int]:
+    """Show a study: state, counts, what is missing, the next steps."""
+    experiment = study(slug)
+    return page(
+        "study.html",
+        counts=studies.counts(db.session, experiment),
+        by_status=_status_counts([experiment.id]).get(experiment.id, {}),
+        missing=missing_clips(db.session, experiment),
+        versions=studies.versions_of(db.session, experiment),
+    )
+
+
+@bp.route("/s/<slug>/definition", methods=["GET", "POST"])
+@login_required
+def definition(slug: str) -> tuple[str, int] | Response:
+    """Show the definition in an editor; save it (a new version once people have started)."""
+    posting = request.method == "POST"
+    experiment = study(slug, "editor" if posting else "viewer", writable=posting)
+    text, error = experiment.definition_yaml, None
+    if request.method == "POST":
+        text = _definition_text()
+        try:
+            saved = studies.save_definition(
+                db.session, experiment, text, actor=actor(), store=store(), ip=ip()
+            )
+        except DefinitionError as exc:
+            db.session.rollback()
+            error = exc
+        else:
+            if saved.new_version:
+                note("console.flash.new_version", version=saved.experiment.definition_version)
+            else:
+                note("console.flash.saved")
+            return redirect(url_for("experimenter.definition", slug=slug), code=303)
+    return page(
+        "definition.html",
+        text=text,
+        error=error,
+        started=studies.started_count(db.session, experiment),
+        versions=studies.versions_of(db.session, experiment),
+        status=422 if error else 200,
+    )
+
+
+@bp.post("/s/<slug>/archive")
+@login_required
+def archive(slug: str) -> Response:
+    """Archive the study (read-only, hidden) or bring it back."""
+    experiment = study(slug, "owner")
+    archived = request.form.get("archived") == "1"
+    studies.set_archived(db.session, experiment, archived, actor=actor(), ip=ip())
+    note("console.flash.archived" if archived else "console.flash.unarchived")
+    return redirect(url_for("experimenter.study", slug=slug), code=303)
+
+
+@bp.route("/s/<slug>/delete", methods=["GET", "POST"])
+@login_required
+def delete_study(slug: str) -> tuple[str, int] | Response:
+    """Confirm, then delete the study with its data and the media no other study uses."""
+    experiment = study(slug, "owner")
+    if request.method == "POST":
+        what = studies.delete_study(
+            db.session,
+            experiment,
+            confirm=request.form.get("confirm", ""),
+            store=store(),
+            actor=actor(),
+            ip=ip(),
+        )
+        note(
+            "console.flash.study_deleted",
+            slug=slug,
+            participants=what.participants,
+            answers=what.answers,
+        )
+        return redirect(url_for("experimenter.index"), code=303)
+    return page("delete_study.html", counts=studies.counts(db.session, experiment))
+
+
+@bp.get("/s/<slug>/log")
+@login_required
+def log(slug: str) -> tuple[str, int]:
+    """Show the study's audit log: who did what, when."""
+    experiment = study(slug)
+    return page("log.html", entries=audit.entries(db.session, experiment_slug=experiment.slug))

@@ -1,0 +1,226 @@
+"""The live analysis of the console: the analysis package's tables computed from the database,
+and its full report built in the background, cached until new answers arrive.
+
+No statistics here: the study goes through the same export the analysts get, then
+``analysis``'s own reader and functions (confusion_table, context_counts, preference_table,
+analyze_export). This module only orders the calls and caches the results.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy.orm import Session
+
+from app.export import write_export
+from app.models import Experiment
+from app.services.monitor import answers_fingerprint
+
+_tables_cache: dict[str, dict[str, Any]] = {}
+_lock = threading.Lock()
+
+
+def _records(frame: Any) -> list[dict[str, Any]]:
+    """Return a DataFrame's rows as JSON-ready dicts (NaN as None)."""
+    rows = []
+    for row in frame.to_dict(orient="records"):
+        rows.append(
+            {
+                k: (None if isinstance(v, float) and math.isnan(v) else _plain(v))
+                for k, v in row.items()
+            }
+        )
+    return rows
+
+
+def _plain(value: Any) -> Any:
+    if hasattr(value, "item"):
+        return value.item()
+    return value if isinstance(value, int | float | bool | type(None)) else str(value)
+
+
+def live_tables(
+    session: Session, experiment: Experiment, *, include_pilot: bool = False
+) -> dict[str, Any]:
+    """Return the confusion matrix, the per-context table and the preference table so far.
+
+    Each is ``{"columns": [...], "rows": [...]}`` or ``{"not_computed": reason}``; cached per
+    answers fingerprint (a new or deleted answer computes them again).
+    """
+    key = f"{experiment.id}:{answers_fingerprint(session, experiment, include_pilot=include_pilot)}"
+    with _lock:
+        if key in _tables_cache:
+            return _tables_cache[key]
+    with tempfile.TemporaryDirectory(prefix="avlab-live-") as tmp:
+        write_export(session, experiment, Path(tmp), include_pilot=include_pilot)
+        result = _tables_of(Path(tmp))
+    result["fingerprint"] = key
+    with _lock:
+        if len(_tables_cache) > 64:
+            _tables_cache.clear()
+        _tables_cache[key] = result
+    return result
+
+
+def _tables_of(export_dir: Path) -> dict[str, Any]:
+    from analysis.confusion import confusion_table
+    from analysis.context import context_counts
+    from analysis.definition import choice_labels, exclusion_rules, factor_levels
+    from analysis.errors import AnalysisInputError
+    from analysis.exclusions import apply_exclusions
+    from analysis.io import read_export
+    from analysis.preference import preference_table
+    from analysis.roles import resolve_roles
+
+    out: dict[str, Any] = {}
+    try:
+        study = read_export(export_dir)
+        roles = resolve_roles(study.definition)
+    except AnalysisInputError as exc:
+        reason = str(exc)
+        return {name: {"not_computed": reason} for name in ("confusion", "context", "preference")}
+    kept, _ = apply_exclusions(study.answers, exclusion_rules(study.definition))
+    out["answers"] = len(kept)
+    out["participants"] = int(kept["participant"].nunique())
+    fc = kept.loc[kept["kind"] == "forced_choice"]
+    levels = factor_levels(study.definition)
+    labels = choice_labels(study.definition) or None
+    if fc.empty:
+        out["confusion"] = out["context"] = {"not_computed": "no identification answers yet"}
+    else:
+        cm = confusion_table(
+            fc,
+            audio=roles.audio,
+            visual=roles.visual,
+            labels=labels,
+            audio_levels=levels.get(roles.audio),
+            visual_levels=levels.get(roles.visual),
+        )
+        out["confusion"] = _table(cm, ["audio", "visual", "response", "count", "n", "percent"])
+        if roles.context:
+            ctx = context_counts(
+                fc, context=roles.context, labels=labels, context_levels=levels.get(roles.context)
+            )
+            out["context"] = _table(ctx, ["context", "response", "count", "n", "percent"])
+        else:
+            out["context"] = {"not_computed": "the study has no context factor"}
+    pw = kept.loc[kept["kind"] == "pairwise"]
+    if pw.empty:
+        out["preference"] = {"not_computed": "no preference answers yet"}
+    else:
+        pref = preference_table(pw)
+        out["preference"] = _table(pref, ["pair", "condition", "count", "n", "percent", "p"])
+    return out
+
+
+def _table(frame: Any, columns: list[str]) -> dict[str, Any]:
+    return {"columns": columns, "rows": _records(frame[columns])}
+
+
+# --- the full report, in the background -------------------------------------------------------
+
+
+@dataclass
+class ReportJob:
+    """One background build of the full report of a study at one answers fingerprint."""
+
+    fingerprint: str
+    folder: Path
+    state: str = "running"  # running | done | failed
+    steps: list[str] = field(default_factory=list)
+    error: str | None = None
+
+
+_jobs: dict[str, ReportJob] = {}
+
+
+def report_folder(root: Path, experiment: Experiment, fingerprint: str) -> Path:
+    """Return where the report of a study at a fingerprint is kept."""
+    return root / experiment.slug / fingerprint
+
+
+def report_status(
+    session: Session, experiment: Experiment, root: Path, *, include_pilot: bool = False
+) -> dict[str, Any]:
+    """Return the report's state: ``none``, ``running`` (with its steps), ``done`` or
+    ``failed``, and whether it is ``current`` (no answer arrived since it was built)."""
+    fingerprint = answers_fingerprint(session, experiment, include_pilot=include_pilot)
+    folder = report_folder(root, experiment, fingerprint)
+    job = _jobs.get(str(folder))
+    if job is not None:
+        return {"state": job.state, "steps": job.steps[-5:], "error": job.error, "current": True}
+    if (folder / "report.html").is_file():
+        return {"state": "done", "steps": [], "error": None, "current": True}
+    older = sorted(
+        (p for p in (root / experiment.slug).glob("*/report.html")), key=lambda p: p.stat().st_mtime
+    )
+    return {"state": "done" if older else "none", "steps": [], "error": None, "current": False}
+
+
+def latest_report(root: Path, experiment: Experiment) -> Path | None:
+    """Return the folder of the newest finished report of a study, or None."""
+    done = sorted(
+        (p.parent for p in (root / experiment.slug).glob("*/report.html")),
+        key=lambda p: p.stat().st_mtime,
+    )
+    return done[-1] if done else None
+
+
+def start_report(
+    session: Session,
+    experiment: Experiment,
+    root: Path,
+    *,
+    include_pilot: bool = False,
+    run: Callable[[Callable[[], None]], None] | None = None,
+) -> dict[str, Any]:
+    """Start building the full report (``avlab analyze``'s entry point) unless the current one
+    exists or is being built; return the status.
+
+    The export is written now, in this request's session; the analysis then runs in a thread
+    (``run`` lets tests run it inline).
+    """
+    fingerprint = answers_fingerprint(session, experiment, include_pilot=include_pilot)
+    folder = report_folder(root, experiment, fingerprint)
+    with _lock:
+        existing = _jobs.get(str(folder))
+        busy = existing is not None and existing.state == "running"
+        if busy or (folder / "report.html").is_file():
+            return report_status(session, experiment, root, include_pilot=include_pilot)
+        job = ReportJob(fingerprint, folder)
+        _jobs[str(folder)] = job
+    source = Path(tempfile.mkdtemp(prefix="avlab-report-"))
+    write_export(session, experiment, source / "export", include_pilot=include_pilot)
+
+    def build() -> None:
+        from analysis.report import analyze_export
+
+        partial = folder.with_name(folder.name + ".partial")
+        try:
+            analyze_export(source / "export", partial, progress=job.steps.append)
+            if folder.exists():
+                shutil.rmtree(folder)
+            partial.rename(folder)
+            job.state = "done"
+        except Exception as exc:  # noqa: BLE001  (a failed report is shown, not raised)
+            job.state, job.error = "failed", str(exc)
+            shutil.rmtree(partial, ignore_errors=True)
+        finally:
+            shutil.rmtree(source, ignore_errors=True)
+            with _lock:
+                if job.state == "done":
+                    _jobs.pop(str(folder), None)
+
+    (run or _in_thread)(build)
+    return report_status(session, experiment, root, include_pilot=include_pilot)
+
+
+def _in_thread(work: Callable[[], None]) -> None:
+    threading.Thread(target=work, name="avlab-report", daemon=True).start()
