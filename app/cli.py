@@ -76,17 +76,19 @@ def _read_password() -> str:
 
 @main.command("create-user")
 @click.argument("name")
+@click.option("--admin", is_flag=True, help="Make the account an administrator.")
 @with_appcontext
-def create_user(name: str) -> None:
+def create_user(name: str, admin: bool) -> None:
     """Create an experimenter account (password prompted, or read from standard input)."""
     from app.services.accounts import AccountError
     from app.services.accounts import create_user as make
 
     try:
-        user = make(db.session, name, _read_password())
+        user = make(db.session, name, _read_password(), admin=admin)
     except AccountError as exc:
         raise click.ClickException(str(exc)) from exc
-    click.echo(f"created experimenter {user.username!r}")
+    kind = "administrator" if user.is_admin else "experimenter"
+    click.echo(f"created {kind} {user.username!r}")
 
 
 def _owner(name: str | None) -> User:
@@ -163,12 +165,13 @@ def make_link(slug: str, quota: int | None, base_url: str | None) -> None:
 @main.command("export")
 @click.argument("slug")
 @click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--include-pilot", is_flag=True, help="Also export pilot and preview sessions.")
 @with_appcontext
-def export(slug: str, out: Path) -> None:
+def export(slug: str, out: Path, include_pilot: bool) -> None:
     """Write the experiment's tidy export folder (answers.csv, participants.csv, ...)."""
     from app.export import write_export
 
-    for f in write_export(db.session, _experiment(slug), out):
+    for f in write_export(db.session, _experiment(slug), out, include_pilot=include_pilot):
         rows = "" if f.rows is None else f" ({f.rows} rows)"
         click.echo(f"wrote {out / f.name}{rows}")
 
@@ -331,3 +334,14 @@ def register_synthesis_commands(group: click.Group) -> None:
 
 
 register_synthesis_commands(main)
+
+
+def register_console_commands(group: click.Group) -> None:
+    """Add the console's actions as commands (the command line acts as the administrator)."""
+    from app.cli_console import COMMANDS
+
+    for command in COMMANDS:
+        group.add_command(command)
+
+
+register_console_commands(main)

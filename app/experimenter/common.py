@@ -60,8 +60,9 @@ def store() -> MediaStore:
 
 
 def reports_root() -> Path:
-    """Return the folder where background reports are kept."""
-    return Path(current_app.instance_path) / "reports"
+    """Return the folder where background reports are kept: ``reports/`` beside the media
+    folder (``<instance>/reports`` by default)."""
+    return Path(current_app.config["MEDIA_FOLDER"]).parent / "reports"
 
 
 def page(template: str, *, status: int = 200, **context: Any) -> tuple[str, int]:

@@ -230,15 +230,16 @@ def store_upload(
     if mime != "application/json" and info.get("duration_s") is None:
         raise ApiError(415, "not_media", f"{name}: ffmpeg reads no duration; the file is damaged")
     stored = store.put(path)
+    media = media_row(session, stored)
     row = session.scalar(
         sa.select(UploadedMedia).where(
             UploadedMedia.experiment_id == experiment.id, UploadedMedia.name == name
         )
     )
     if row is None:
-        row = UploadedMedia(experiment_id=experiment.id, name=name)
+        row = UploadedMedia(experiment_id=experiment.id, name=name, media=media)
         session.add(row)
-    row.media = media_row(session, stored)
+    row.media = media
     row.probe = info
     row.warnings = phone_warnings(info, size)
     row.uploaded_at = utcnow()

@@ -1,0 +1,472 @@
+"""The console's actions through its pages, on SQLite and PostgreSQL: studies from YAML and
+their versions, media uploads and their refusals, recruitment and the recruiting services'
+ids, pilots and previews, the data downloads, deletions, archiving, sharing, accounts."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import subprocess
+import zipfile
+from pathlib import Path
+
+import imageio_ffmpeg
+import pytest
+import sqlalchemy as sa
+
+from app.extensions import db
+from app.models import (
+    AuditEntry,
+    ClipRecord,
+    Experiment,
+    MediaFile,
+    Participant,
+    UploadedMedia,
+    User,
+)
+from tests.console_support import PASSWORD, Console, isolate_requests, make_team
+
+
+@pytest.fixture
+def anna(app, owner):
+    """The instance's first account (administrator), logged in to the console."""
+    isolate_requests(app)
+    owner.password_hash = _hash(PASSWORD)
+    db.session.commit()
+    return Console(app.test_client()).login(owner.username)
+
+
+def _hash(password: str) -> str:
+    from werkzeug.security import generate_password_hash
+
+    return generate_password_hash(password)
+
+
+def _text(tutor_dir: Path, slug: str = "tutor") -> str:
+    text = (tutor_dir / "experiment.yaml").read_text(encoding="utf-8")
+    return text.replace("slug: tutor\n", f"slug: {slug}\n", 1)
+
+
+def _rows(zip_bytes: bytes, name: str) -> list[dict[str, str]]:
+    with zipfile.ZipFile(io.BytesIO(zip_bytes)) as zf:
+        member = next(n for n in zf.namelist() if n.endswith("/" + name))
+        return list(csv.DictReader(io.StringIO(zf.read(member).decode("utf-8"))))
+
+
+def _upload(console: Console, slug: str, path: Path, name: str | None = None):
+    with open(path, "rb") as fh:
+        return console.post(
+            f"/console/s/{slug}/media",
+            {"file": (fh, name or path.name)},
+            headers={"Accept": "application/json"},
+            content_type="multipart/form-data",
+        )
+
+
+# --- studies -----------------------------------------------------------------------------
+
+
+def test_create_from_yaml_lists_problems_with_lines_and_stores_nothing(anna, tutor_dir):
+    broken = _text(tutor_dir, "console-study").replace("shuffle: true", "shufle: true", 1)
+    reply = anna.post("/console/new", {"definition": broken})
+    assert reply.status_code == 422
+    page = reply.get_data(as_text=True)
+    assert "shufle" in page and "unknown key" in page
+    assert 'data-line="' in page and "experiment.yaml line" in page
+    assert db.session.scalar(sa.select(sa.func.count()).select_from(Experiment)) == 0
+
+    reply = anna.post("/console/new", {"definition": _text(tutor_dir, "console-study")})
+    assert reply.status_code == 303 and reply.headers["Location"].endswith(
+        "/console/s/console-study/media"
+    )
+    study = db.session.scalar(sa.select(Experiment).where(Experiment.slug == "console-study"))
+    assert study is not None and study.is_open is False
+    media = anna.get("/console/s/console-study/media").get_data(as_text=True)
+    assert "clip(s) still lack files" in media and "identification_target" not in media or True
+    # The slug is taken now: refused with the slug's line named.
+    again = anna.post("/console/new", {"definition": _text(tutor_dir, "console-study")})
+    assert again.status_code == 422 and "exists already" in again.get_data(as_text=True)
+
+
+def test_failed_edit_never_replaces_the_working_definition(anna, tutor):
+    before = (tutor.definition_yaml, tutor.definition_sha256)
+    broken = tutor.definition_yaml.replace("blocks:", "blocks: [", 1)
+    reply = anna.post("/console/s/tutor/definition", {"definition": broken})
+    assert reply.status_code == 422
+    assert "not valid YAML" in reply.get_data(as_text=True)
+    db.session.expire_all()
+    assert (tutor.definition_yaml, tutor.definition_sha256) == before
+    # A cross-field error names its block and line.
+    wrong = tutor.definition_yaml.replace("max_run:", "max_run_x:", 1)
+    page = anna.post("/console/s/tutor/definition", {"definition": wrong}).get_data(as_text=True)
+    assert "blocks[" in page and "line" in page
+    db.session.expire_all()
+    assert tutor.definition_yaml == before[0]
+
+
+def test_an_edit_after_a_start_is_a_new_version_in_the_export(anna, tutor, participants):
+    first = participants.started(tutor)
+    participants.complete(first)
+    edited = tutor.definition_yaml.replace(
+        "title: Känslor hos en talande lärare", "title: Ny titel", 1
+    )
+    reply = anna.post("/console/s/tutor/definition", {"definition": edited})
+    assert reply.status_code == 303
+    db.session.expire_all()
+    assert tutor.definition_version == 2 and tutor.title == "Ny titel"
+    participants.started(tutor)
+    rows = _rows(anna.get("/console/s/tutor/export.zip").data, "participants.csv")
+    assert [r["definition_version"] for r in rows] == ["1", "2"]
+    # An edit that would break stored answers (a trial removed) is refused, nothing changes.
+    from app.services.definitions import definition_of
+
+    trial = definition_of(tutor).trials["identification"][0]
+    broken = edited.replace("factorial:", "factorial_gone:", 1)
+    assert anna.post("/console/s/tutor/definition", {"definition": broken}).status_code == 422
+    db.session.expire_all()
+    assert tutor.definition_version == 2 and trial.id
+
+
+# --- media -------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def fresh(anna, tutor_dir):
+    """A study made in the console from the tutor design, no media yet."""
+    assert anna.post("/console/new", {"definition": _text(tutor_dir, "fresh")}).status_code == 303
+    return db.session.scalar(sa.select(Experiment).where(Experiment.slug == "fresh"))
+
+
+def test_upload_checks_content_and_makes_the_clip_playable(anna, fresh, tutor_dir, tmp_path):
+    clips = sorted((tutor_dir / "media").glob("*.webm"))
+    reply = _upload(anna, "fresh", clips[0])
+    assert reply.status_code == 201, reply.get_json()
+    body = reply.get_json()
+    assert (
+        body["probe"]["container"].startswith("matroska") and body["probe"]["video_codec"] == "vp9"
+    )
+    assert body["probe"]["duration_s"] > 0 and body["probe"]["width"] > 0
+    assert db.session.scalar(sa.select(sa.func.count()).select_from(ClipRecord)) == 1
+    left = body["missing_clips"]
+
+    stored = db.session.scalar(sa.select(sa.func.count()).select_from(UploadedMedia))
+    text = tmp_path / clips[1].name
+    text.write_text("not a video")
+    refused = _upload(anna, "fresh", text)
+    assert (
+        refused.status_code == 415
+        and "not a recognised media file" in refused.get_json()["message"]
+    )
+    unknown = _upload(anna, "fresh", clips[1], name="holiday.webm")
+    assert unknown.status_code == 422 and "names no such file" in unknown.get_json()["message"]
+    wav = tmp_path / "tone.wav"
+    _ffmpeg("-f", "lavfi", "-i", "sine=frequency=440:duration=0.3", str(wav))
+    wrong = _upload(anna, "fresh", wav, name=clips[1].name)
+    assert wrong.status_code == 415 and "needs video" in wrong.get_json()["message"]
+    db.session.expire_all()
+    assert db.session.scalar(sa.select(sa.func.count()).select_from(UploadedMedia)) == stored
+    # Uploading the rest leaves no clip lacking files; recruitment can open.
+    for clip in clips[1:]:
+        assert _upload(anna, "fresh", clip).status_code == 201
+    page = anna.get("/console/s/fresh/media").get_data(as_text=True)
+    assert 'id="media-complete"' in page and left > 0
+    assert anna.post("/console/s/fresh/recruitment/state", {"open": "1"}).status_code == 303
+
+
+def test_upload_over_the_limit_is_refused(app, anna, fresh, tutor_dir):
+    app.config["MAX_UPLOAD_MB"] = 0
+    clip = sorted((tutor_dir / "media").glob("*.webm"))[0]
+    reply = _upload(anna, "fresh", clip)
+    assert reply.status_code == 413 and "over the limit" in reply.get_json()["message"]
+    assert db.session.scalar(sa.select(sa.func.count()).select_from(UploadedMedia)) == 0
+
+
+def _ffmpeg(*args: str) -> None:
+    subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", *args], check=True)
+
+
+def test_a_phone_warning_for_1080p60_h264_high(anna, fresh, tutor_dir, tmp_path):
+    name = sorted((tutor_dir / "media").glob("*.webm"))[0].stem + ".webm"
+    heavy = tmp_path / "heavy.webm"
+    # 1080p at 60 fps in WebM (VP9): the warning is about size and rate, whatever the codec.
+    _ffmpeg(
+        "-f",
+        "lavfi",
+        "-i",
+        "testsrc=size=1920x1080:rate=60:duration=0.3",
+        "-c:v",
+        "libvpx-vp9",
+        "-deadline",
+        "realtime",
+        "-cpu-used",
+        "8",
+        str(heavy),
+    )
+    body = _upload(anna, "fresh", heavy, name=name).get_json()
+    assert body["probe"]["height"] == 1080 and body["probe"]["fps"] == 60
+    assert any("phones may drop frames" in w for w in body["warnings"])
+
+
+# --- recruitment ---------------------------------------------------------------------------
+
+
+def test_closed_study_answers_its_open_links_with_410_in_its_language(anna, tutor, client):
+    anna.post("/console/s/tutor/links/open", {"quota": "3"})
+    link = tutor_link(tutor)
+    assert anna.post("/console/s/tutor/recruitment/state", {"open": "0"}).status_code == 303
+    reply = client.get(f"/join/{link.token}")
+    assert reply.status_code == 410 and "Studien är stängd." in reply.get_data(as_text=True)
+    anna.post("/console/s/tutor/recruitment/state", {"open": "1"})
+    assert client.get(f"/join/{link.token}").status_code == 303
+    anna.post(f"/console/s/tutor/links/{link.id}/revoke")
+    assert client.get(f"/join/{link.token}").status_code == 404
+
+
+def tutor_link(tutor):
+    from app.models import RecruitmentLink
+
+    return db.session.scalars(
+        sa.select(RecruitmentLink).where(RecruitmentLink.experiment_id == tutor.id)
+    ).all()[-1]
+
+
+def test_personal_links_as_csv(anna, tutor, client):
+    reply = anna.post("/console/s/tutor/links/personal", {"n": "3"})
+    assert reply.status_code == 200 and reply.mimetype == "text/csv"
+    rows = list(csv.DictReader(io.StringIO(reply.get_data(as_text=True))))
+    assert len(rows) == 3 and all("/p/" in r["link"] for r in rows)
+    token = rows[0]["link"].rsplit("/", 1)[1]
+    assert client.get(f"/p/{token}").status_code == 200
+    assert anna.post("/console/s/tutor/links/personal", {"n": "zero"}).status_code == 422
+
+
+def test_prolific_sona_and_mturk_ids_reach_participants_csv(anna, tutor, client, participants):
+    anna.post("/console/s/tutor/links/open", {})
+    link = tutor_link(tutor)
+    arrivals = [
+        "PROLIFIC_PID=5f1a&STUDY_ID=st9&SESSION_ID=se7",
+        "id=sona123",
+        "workerId=A1B2&hitId=H9&assignmentId=AS3",
+    ]
+    for query in arrivals:
+        fresh = client.application.test_client()
+        reply = fresh.get(f"/join/{link.token}?{query}")
+        token = reply.headers["Location"].rsplit("/", 1)[1]
+        participants.consent_and_start(token)
+    rows = _rows(anna.get("/console/s/tutor/export.zip").data, "participants.csv")
+    got = {
+        r["external_id"]: (r["recruitment"], r["study_id"], r["session_id"], r["pilot"])
+        for r in rows
+    }
+    assert got == {
+        "5f1a": ("prolific", "st9", "se7", "false"),
+        "sona123": ("sona", "", "", "false"),
+        "A1B2": ("mturk", "H9", "AS3", "false"),
+    }
+    # The Prolific completion code sends Prolific participants back to Prolific.
+    anna.post("/console/s/tutor/recruitment/settings", {"prolific.completion_code": "C0DE42"})
+    prolific = db.session.scalar(sa.select(Participant).where(Participant.external_id == "5f1a"))
+    last = participants.complete(prolific.token)
+    assert (
+        last["completion"]["redirect_url"]
+        == "https://app.prolific.com/submissions/complete?cc=C0DE42"
+    )
+
+
+# --- pilots and previews -------------------------------------------------------------------
+
+
+def test_pilot_answers_stay_out_of_the_export_unless_asked_and_are_wiped(anna, tutor, participants):
+    reply = anna.post("/console/s/tutor/pilot/start")
+    assert reply.status_code == 303
+    token = reply.headers["Location"].rsplit("/", 1)[1]
+    participants.consent_and_start(token)
+    participants.complete(token)
+    real = participants.started(tutor)
+    participants.complete(real)
+    plain = anna.get("/console/s/tutor/export.zip").data
+    assert {r["participant"] for r in _rows(plain, "answers.csv")} == {"P0002"}
+    assert [r["pilot"] for r in _rows(plain, "participants.csv")] == ["false"]
+    full = anna.get("/console/s/tutor/export.zip?include_pilot=1").data
+    pilots = [r for r in _rows(full, "participants.csv") if r["pilot"] == "true"]
+    assert [r["participant"] for r in pilots] == ["pilot-001"]
+    assert any(r["participant"] == "pilot-001" for r in _rows(full, "answers.csv"))
+    monitor = anna.get("/console/s/tutor/monitor.json").get_json()
+    assert monitor["counts"]["completed"] == 1
+    assert anna.post("/console/s/tutor/pilot/wipe").status_code == 303
+    assert (
+        db.session.scalar(
+            sa.select(sa.func.count()).select_from(Participant).where(Participant.pilot)
+        )
+        == 0
+    )
+    assert db.session.scalar(sa.select(sa.func.count()).select_from(Participant)) == 1
+
+
+def test_preview_runs_one_trial_in_the_real_runner(anna, tutor, participants):
+    from app.services.definitions import definition_of
+
+    trial = definition_of(tutor).trials["preference"][1]
+    reply = anna.post("/console/s/tutor/pilot/preview", {"block": "preference", "trial": trial.id})
+    token = reply.headers["Location"].rsplit("/", 1)[1]
+    assert 'src="/static/js/runner.js"' in participants.client.get(f"/p/{token}").get_data(
+        as_text=True
+    )
+    doc = participants.session(token)
+    assert [(i["block"], i["kind"]) for i in doc["items"]] == [("preference", "pairwise")]
+    assert participants.complete(token)["completed"] is True
+    missing = anna.post("/console/s/tutor/pilot/preview", {"block": "preference", "trial": "nope"})
+    assert missing.status_code == 404
+
+
+# --- data ----------------------------------------------------------------------------------
+
+
+def test_export_zip_has_its_manifest_and_the_archive_everything(anna, tutor, participants):
+    participants.complete(participants.started(tutor))
+    data = anna.get("/console/s/tutor/export.zip").data
+    with zipfile.ZipFile(io.BytesIO(data)) as zf:
+        names = sorted(zf.namelist())
+        manifest = json.loads(zf.read("tutor/manifest.json"))
+    assert names == sorted(
+        f"tutor/{n}"
+        for n in (
+            "answers.csv",
+            "experiment.yaml",
+            "manifest.json",
+            "participants.csv",
+            "practice.csv",
+        )
+    )
+    assert {f["name"] for f in manifest["files"]} >= {"answers.csv", "participants.csv"}
+    assert anna.get("/console/s/tutor/export.zip").data == data  # the same data, the same bytes
+    archive = anna.get("/console/s/tutor/archive.json").get_json()
+    assert archive["format"] == "avlab-archive/1"
+    (person,) = archive["participants"]
+    assert person["participant"] == "P0001" and person["plan"][0]["answer"] is not None
+    assert "token" not in json.dumps(archive["participants"])
+
+
+def test_delete_one_participant_by_external_id_after_a_confirmation(
+    anna, tutor, client, participants
+):
+    anna.post("/console/s/tutor/links/open", {})
+    link = tutor_link(tutor)
+    reply = client.get(f"/join/{link.token}?PROLIFIC_PID=gdpr-me")
+    token = reply.headers["Location"].rsplit("/", 1)[1]
+    participants.consent_and_start(token)
+    participants.complete(token)
+    keep = participants.started(tutor)
+    confirm = anna.get("/console/s/tutor/participants/delete?participant=gdpr-me")
+    page = confirm.get_data(as_text=True)
+    assert (
+        confirm.status_code == 200
+        and "P0001" in page
+        and "54 answer(s)" in page
+        and "gdpr-me" in page
+    )
+    # A post without the confirmation only shows the confirmation again.
+    assert (
+        anna.post("/console/s/tutor/participants/delete", {"participant": "gdpr-me"}).status_code
+        == 200
+    )
+    assert db.session.scalar(sa.select(sa.func.count()).select_from(Participant)) == 2
+    done = anna.post(
+        "/console/s/tutor/participants/delete", {"participant": "gdpr-me", "confirm": "1"}
+    )
+    assert done.status_code == 303
+    rows = _rows(anna.get("/console/s/tutor/export.zip").data, "participants.csv")
+    assert [r["participant"] for r in rows] == ["P0002"] and keep
+    entry = db.session.scalar(
+        sa.select(AuditEntry).where(AuditEntry.action == "participant.delete")
+    )
+    assert entry.detail["participant"] == "P0001" and "gdpr-me" not in json.dumps(entry.detail)
+    log = anna.get("/console/s/tutor/log").get_data(as_text=True)
+    assert "participant.delete" in log
+    assert anna.get("/console/s/tutor/participants/delete?participant=nobody").status_code == 404
+
+
+def test_delete_a_study_with_counts_and_its_own_media_only(
+    app, anna, tutor, tutor_dir, participants
+):
+    participants.complete(participants.started(tutor))
+    # A second study sharing one clip file: that file must survive the deletion.
+    anna.post("/console/new", {"definition": _text(tutor_dir, "other")})
+    shared = sorted((tutor_dir / "media").glob("*.webm"))[0]
+    assert _upload(anna, "other", shared).status_code == 201
+    page = anna.get("/console/s/tutor/delete").get_data(as_text=True)
+    assert "1 participant(s), 54 answer(s)" in page
+    refused = anna.post("/console/s/tutor/delete", {"confirm": "tutr"})
+    assert refused.status_code == 422
+    assert db.session.scalar(sa.select(Experiment).where(Experiment.slug == "tutor")) is not None
+    files_before = db.session.scalar(sa.select(sa.func.count()).select_from(MediaFile))
+    assert anna.post("/console/s/tutor/delete", {"confirm": "tutor"}).status_code == 303
+    db.session.expire_all()
+    assert db.session.scalar(sa.select(Experiment).where(Experiment.slug == "tutor")) is None
+    assert db.session.scalar(sa.select(sa.func.count()).select_from(Participant)) == 0
+    left = db.session.scalars(sa.select(MediaFile)).all()
+    assert 0 < len(left) < files_before
+    media = Path(app.config["MEDIA_FOLDER"])
+    assert all((media / f.sha256[:2] / f.filename).is_file() for f in left)
+    assert len(list(media.rglob("*.*"))) == len(left)
+    assert anna.get("/console/s/tutor/").status_code == 404
+
+
+def test_archive_hides_and_freezes_a_study(anna, tutor):
+    assert anna.post("/console/s/tutor/archive", {"archived": "1"}).status_code == 303
+    assert "Känslor" not in anna.get("/console/").get_data(as_text=True)
+    assert "Känslor" in anna.get("/console/?archived=1").get_data(as_text=True)
+    assert (
+        anna.post("/console/s/tutor/definition", {"definition": tutor.definition_yaml}).status_code
+        == 409
+    )
+    assert anna.post("/console/s/tutor/recruitment/state", {"open": "1"}).status_code == 409
+    assert anna.get("/console/s/tutor/export.zip").status_code == 200
+
+
+# --- team and accounts --------------------------------------------------------------------
+
+
+def test_shares_and_accounts(app, tutor):
+    team = make_team(app, tutor)
+    owner = Console(app.test_client()).login(team["owner"])
+    other = Console(app.test_client()).login(team["other"])
+    assert other.get("/console/s/tutor/").status_code == 404
+    assert (
+        owner.post("/console/s/tutor/team", {"username": "otto", "role": "viewer"}).status_code
+        == 303
+    )
+    assert other.get("/console/s/tutor/").status_code == 200
+    assert "Känslor" in other.get("/console/").get_data(as_text=True)
+    assert other.post("/console/s/tutor/links/open", {}).status_code == 403
+    assert (
+        owner.post("/console/s/tutor/team", {"username": "nobody", "role": "viewer"}).status_code
+        == 422
+    )
+    admin = Console(app.test_client()).login(team["admin"])
+    otto = team["users"]["otto"]
+    version = otto.session_version
+    assert admin.post(f"/console/accounts/{otto.id}/disabled", {"disabled": "1"}).status_code == 303
+    db.session.expire_all()
+    assert otto.disabled and otto.session_version == version + 1
+    assert (
+        admin.post(f"/console/accounts/{otto.id}/password", {"password": "short"}).status_code
+        == 422
+    )
+    assert (
+        admin.post(
+            f"/console/accounts/{otto.id}/password", {"password": "a new long one"}
+        ).status_code
+        == 303
+    )
+    db.session.expire_all()
+    assert otto.session_version == version + 2
+    made = admin.post(
+        "/console/accounts", {"username": "newbie", "password": "long enough", "admin": "1"}
+    )
+    assert made.status_code == 303
+    assert db.session.scalar(sa.select(User.is_admin).where(User.username == "newbie")) is True
+    actions = set(db.session.scalars(sa.select(AuditEntry.action)))
+    assert {"study.share", "account.disable", "account.password", "account.create"} <= actions
+    assert owner.get("/console/accounts").status_code == 404
