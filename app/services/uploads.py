@@ -247,7 +247,7 @@ def store_upload(
     resolve_clips(session, experiment, definition, store)
     audit.record(
         session,
-        "media.upload",
+        "media_file.upload",
         actor=actor,
         experiment_slug=experiment.slug,
         detail={"file": name, "sha256": stored.sha256, "bytes": size},

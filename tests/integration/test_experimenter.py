@@ -48,4 +48,4 @@ def test_another_experimenter_does_not_see_the_study(client, tutor):
         data={"csrf_token": _csrf(page), "username": "other", "password": "other password"},
     )
     listing = client.get("/console/").get_data(as_text=True)
-    assert "Känslor hos en talande lärare" not in listing and "None yet" in listing
+    assert "Känslor hos en talande lärare" not in listing and "No studies yet" in listing
