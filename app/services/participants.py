@@ -39,12 +39,19 @@ def _retry_on_conflict(session: Session, attempt: Callable[[], T], tries: int = 
 
 
 def _next_public_number(session: Session, experiment: Experiment) -> int:
-    count = session.scalar(
-        sa.select(sa.func.count())
-        .select_from(Participant)
-        .where(Participant.experiment_id == experiment.id)
+    # After the highest number given so far (not a count): a deleted participant's id is never
+    # given again, and pilots (pilot-001...) use up no numbers.
+    last = session.scalar(
+        sa.select(Participant.public_id)
+        .where(
+            Participant.experiment_id == experiment.id,
+            Participant.pilot.is_(False),
+            Participant.public_id.like("P%"),
+        )
+        .order_by(sa.func.length(Participant.public_id).desc(), Participant.public_id.desc())
+        .limit(1)
     )
-    return int(count or 0) + 1
+    return int(last[1:]) + 1 if last and last[1:].isdigit() else 1
 
 
 def create_participants(session: Session, experiment: Experiment, n: int) -> list[Participant]:

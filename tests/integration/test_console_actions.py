@@ -470,3 +470,11 @@ def test_shares_and_accounts(app, tutor):
     actions = set(db.session.scalars(sa.select(AuditEntry.action)))
     assert {"study.share", "account.disable", "account.password", "account.create"} <= actions
     assert owner.get("/console/accounts").status_code == 404
+
+
+def test_a_deleted_participants_id_is_never_given_again(anna, tutor, participants):
+    first, second = participants.new(tutor), participants.new(tutor)
+    assert first and second
+    assert anna.post("/console/s/tutor/links/personal/revoke", {"participant": "P0001"}).status_code == 303
+    reply = anna.post("/console/s/tutor/links/personal", {"n": "1"})
+    assert "P0003," in reply.get_data(as_text=True)
