@@ -152,16 +152,18 @@ def test_experimenter_runs_a_study_in_the_console(
     ] == [("P0003", "prolific", "5f00aa11", "study77", "sess99", "false")]
     assert {r["participant"] for r in _zip_rows(export, "answers.csv")} == {"P0003"}
 
+    photograph_console(page, url)
+
     # The participant asks for their data to be erased (by their Prolific id).
+    page.goto(f"{url}/console/s/tutor/data")
     page.fill("#participant", "5f00aa11")
     page.click("button:has-text('Find')")
     assert "54 answer(s)" in page.inner_text("#what-goes")
+    screenshot(page, "console-delete-participant-desktop")
     page.click("button:has-text('Delete the data of P0003')")
     page.wait_for_selector("text=The data of P0003 are deleted.")
     after = _download(page, "button:has-text('Download the export')")
     assert _zip_rows(after, "participants.csv") == [] and _zip_rows(after, "answers.csv") == []
-
-    photograph_console(page, url)
 
 
 PAGES = [
