@@ -252,8 +252,3 @@ def delete_participant(
     )
     session.commit()
     return what
-
-
-def actor_of(session: Session, user_id: int | None) -> User | None:
-    """Return the user with this id (None for the command line)."""
-    return None if user_id is None else session.get(User, user_id)

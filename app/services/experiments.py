@@ -56,7 +56,7 @@ def import_experiment(
     with tempfile.TemporaryDirectory(prefix="avlab-import-") as tmp:
         stored = _store_clips(definition, definition_path.parent, store, Path(tmp))
     media_rows = {
-        sf.sha256: _media_row(session, sf) for files in stored.values() for sf in files.values()
+        sf.sha256: media_row(session, sf) for files in stored.values() for sf in files.values()
     }
     experiment = existing or Experiment(slug=definition.slug, owner=owner)
     experiment.title = definition.spec.title
@@ -178,7 +178,8 @@ def _check_types(clip: Clip, files: dict[str, StoredFile], issues: list[Issue]) 
         issues.append(Issue(f"media.{clip.id}.track", None, "not an avlab-fap-track JSON"))
 
 
-def _media_row(session: Session, sf: StoredFile) -> MediaFile:
+def media_row(session: Session, sf: StoredFile) -> MediaFile:
+    """Return the MediaFile row of a stored file, adding it when new."""
     row = session.scalar(sa.select(MediaFile).where(MediaFile.sha256 == sf.sha256))
     if row is None:
         row = MediaFile(

@@ -23,6 +23,7 @@ from app.media import MediaError, MediaStore, describe_streams, mux, sniff
 from app.models import ClipRecord, Experiment, MediaFile, UploadedMedia, User, utcnow
 from app.services import audit
 from app.services.definitions import definition_of
+from app.services.experiments import media_row
 
 DEFAULT_MAX_UPLOAD_MB = 200
 ROLES = ("video", "audio", "track")
@@ -160,22 +161,6 @@ def uploads_of(session: Session, experiment: Experiment) -> list[UploadedMedia]:
 
 
 # --- storing ---------------------------------------------------------------------------------
-
-
-def media_row(session: Session, stored: Any) -> MediaFile:
-    """Return the MediaFile row of a stored file, adding it when new."""
-    row = session.scalar(sa.select(MediaFile).where(MediaFile.sha256 == stored.sha256))
-    if row is None:
-        row = MediaFile(
-            sha256=stored.sha256,
-            extension=stored.extension,
-            mime_type=stored.mime_type,
-            size=stored.size,
-            duration_s=stored.duration_s,
-        )
-        session.add(row)
-        session.flush()
-    return row
 
 
 def store_upload(

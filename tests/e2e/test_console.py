@@ -95,7 +95,8 @@ def test_experimenter_runs_a_study_in_the_console(
     preview.wait_for_selector("#begin")
     preview.click("#begin")
     preview.wait_for_function(
-        "(() => { const v = document.querySelector('.screen video'); return v && v.currentTime > 0.1; })()"
+        "(() => { const v = document.querySelector('.screen video');"
+        " return v && v.currentTime > 0.1; })()"
     )
     preview.wait_for_selector("button.choice:not([disabled])", timeout=30_000)
     preview.locator("button.choice").first.click()

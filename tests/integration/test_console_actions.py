@@ -286,7 +286,7 @@ def test_pilot_answers_stay_out_of_the_export_unless_asked_and_are_wiped(anna, t
     real = participants.started(tutor)
     participants.complete(real)
     plain = anna.get("/console/s/tutor/export.zip").data
-    assert {r["participant"] for r in _rows(plain, "answers.csv")} == {"P0002"}
+    assert {r["participant"] for r in _rows(plain, "answers.csv")} == {"P0001"}
     assert [r["pilot"] for r in _rows(plain, "participants.csv")] == ["false"]
     full = anna.get("/console/s/tutor/export.zip?include_pilot=1").data
     pilots = [r for r in _rows(full, "participants.csv") if r["pilot"] == "true"]
@@ -475,6 +475,34 @@ def test_shares_and_accounts(app, tutor):
 def test_a_deleted_participants_id_is_never_given_again(anna, tutor, participants):
     first, second = participants.new(tutor), participants.new(tutor)
     assert first and second
-    assert anna.post("/console/s/tutor/links/personal/revoke", {"participant": "P0001"}).status_code == 303
+    assert (
+        anna.post("/console/s/tutor/links/personal/revoke", {"participant": "P0001"}).status_code
+        == 303
+    )
     reply = anna.post("/console/s/tutor/links/personal", {"n": "1"})
     assert "P0003," in reply.get_data(as_text=True)
+
+
+def test_live_tables_and_the_full_report_cached_until_new_answers(app, anna, tutor, participants):
+    from app.experimenter.common import reports_root
+    from app.services import live_analysis
+
+    empty = anna.get("/console/s/tutor/analysis.json").get_json()
+    assert "not_computed" in empty["confusion"] and empty["report"]["state"] == "none"
+    participants.complete(participants.started(tutor))
+    tables = anna.get("/console/s/tutor/analysis.json").get_json()
+    cells = tables["confusion"]["rows"]
+    assert sum(c["count"] for c in cells) == 48 and {"audio", "visual", "percent"} <= set(cells[0])
+    assert sum(r["count"] for r in tables["preference"]["rows"]) == 3
+    with app.test_request_context():
+        root = reports_root()
+    status = live_analysis.start_report(db.session, tutor, root, run=lambda work: work())
+    assert status["state"] == "done" and status["current"] is True, status
+    report = anna.get("/console/s/tutor/report/")
+    assert report.status_code == 200 and b"<html" in report.data.lower()
+    report.close()
+    assert anna.get("/console/s/tutor/analysis.json").get_json()["report"]["current"] is True
+    participants.complete(participants.started(tutor))
+    later = anna.get("/console/s/tutor/analysis.json").get_json()
+    assert later["report"] == {"state": "done", "steps": [], "error": None, "current": False}
+    assert sum(c["count"] for c in later["confusion"]["rows"]) == 96

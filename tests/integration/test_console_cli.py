@@ -36,16 +36,19 @@ def test_console_commands(app, tutor, participants, tmp_path, client):
     participants.complete(real)
     out = tmp_path / "plain"
     assert _run(app, "export", "tutor", "--out", str(out)).exit_code == 0
-    assert {r["participant"] for r in _csv(out / "answers.csv")} == {"P0002"}
+    assert {r["participant"] for r in _csv(out / "answers.csv")} == {"P0001"}
     full = tmp_path / "full"
     assert _run(app, "export", "tutor", "--out", str(full), "--include-pilot").exit_code == 0
     rows = _csv(full / "participants.csv")
-    assert {(r["participant"], r["pilot"]) for r in rows} == {("pilot-001", "true"), ("P0002", "false")}
+    assert {(r["participant"], r["pilot"]) for r in rows} == {
+        ("pilot-001", "true"),
+        ("P0001", "false"),
+    }
 
-    gone = _run(app, "delete-participant", "tutor", "P0002")
-    assert gone.exit_code == 0 and "deleted P0002: 54 answers" in gone.output, gone.output
-    missing = _run(app, "delete-participant", "tutor", "P0002")
-    assert missing.exit_code != 0 and "no participant 'P0002'" in missing.output
+    gone = _run(app, "delete-participant", "tutor", "P0001")
+    assert gone.exit_code == 0 and "deleted P0001: 54 answers" in gone.output, gone.output
+    missing = _run(app, "delete-participant", "tutor", "P0001")
+    assert missing.exit_code != 0 and "no participant 'P0001'" in missing.output
 
     assert _run(app, "archive", "tutor").exit_code == 0
     db.session.expire_all()
