@@ -18,6 +18,7 @@ DEFAULT_ABANDONED_MINUTES = 30
 # Client event kinds that mean a participant's media or session is in trouble.
 PROBLEM_KINDS = (
     "media_error",
+    "media_retry",
     "stall",
     "stalls",
     "partial_play",
@@ -48,7 +49,9 @@ def monitor(
     ``counts``: invited, consented, started, completed, abandoned (no activity for
     ``abandoned_minutes``); ``answers_per_minute`` over the last 10 minutes;
     ``median_seconds_per_trial`` between presentation and answer; ``problems``: client events
-    of the last hour by kind and the latest ones; ``participants``: progress and last activity.
+    of the last hour by kind and the latest ones, and the answers of the last hour whose
+    playback log has stalls, a blocked autoplay or a media error; ``participants``: progress
+    and last activity.
     """
     now = utcnow()
     abandoned_after = timedelta(minutes=abandoned_minutes)
@@ -98,6 +101,23 @@ def monitor(
         )
         .order_by(ClientEvent.id.desc())
     ).all()
+    # Problems the answers' playback logs carry (the stalls are counted there, not as events).
+    logged = session.execute(
+        sa.select(Answer.stalls, Answer.autoplay_blocked, Answer.media_error)
+        .join(Presentation, Presentation.id == Answer.presentation_id)
+        .where(
+            Presentation.participant_id.in_(ids),
+            Answer.received_at >= now - timedelta(hours=1),
+        )
+    ).all()
+    by_kind = Counter(e.kind for e, _ in events)
+    by_kind.update(
+        {
+            "answers_with_stalls": sum(1 for st, _, _ in logged if st),
+            "answers_autoplay_blocked": sum(1 for _, ab, _ in logged if ab),
+            "answers_media_error": sum(1 for _, _, me in logged if me),
+        }
+    )
     statuses = Counter(_status(p, now, abandoned_after) for p in people)
     return {
         "at": iso(now),
@@ -112,7 +132,7 @@ def monitor(
         "answers_per_minute": round(len(recent) / (RECENT.total_seconds() / 60), 2),
         "median_seconds_per_trial": round(statistics.median(durations), 2) if durations else None,
         "problems": {
-            "by_kind": dict(Counter(e.kind for e, _ in events)),
+            "by_kind": {k: n for k, n in by_kind.items() if n},
             "latest": [
                 {"participant": pid, "kind": e.kind, "at": iso(e.created_at), "seq": e.seq}
                 for e, pid in events[:10]

@@ -7,6 +7,8 @@ anything is written.
 
 from __future__ import annotations
 
+import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -40,9 +42,41 @@ from app.services.uploads import resolve_clips
 def parse(text: str, filename: str = "experiment.yaml") -> Definition:
     """Validate a definition text (schema, cross-references, feasible orders); raise
     DefinitionError listing every problem with its line."""
-    definition = load_definition(text, filename=filename)
-    check_plannable(definition)
+    try:
+        definition = load_definition(text, filename=filename)
+        check_plannable(definition)
+    except DefinitionError as exc:
+        raise DefinitionError(locate(exc.issues, text), exc.filename) from None
     return definition
+
+
+def locate(issues: Sequence[Issue], text: str) -> list[Issue]:
+    """Give a line to problems that have none (cross-block checks, ordering constraints, the
+    compatibility of a new version): the line of the block, list or trial they name."""
+    located = []
+    for issue in issues:
+        line = issue.line
+        if line is None:
+            found = r"(?:blocks\.|block |list |trial )'?([A-Za-z0-9_-]+)"
+            names = re.findall(found, issue.path) + re.findall(found, issue.message)
+            line = next((n for n in map(lambda name: _line_of_id(text, name), names) if n), None)
+        located.append(Issue(issue.path, line, issue.message))
+    return located
+
+
+def _line_of_id(text: str, name: str) -> int | None:
+    """Return the line where ``id: name`` is written (a block, list or trial), or None."""
+    pattern = re.compile(
+        r"\bid:\s*[\"']?"
+        + re.escape(name)
+        + r"[\"']?\s*[,}]?\s*$|\bid:\s*"
+        + re.escape(name)
+        + r"\s*,"
+    )
+    for number, line in enumerate(text.splitlines(), start=1):
+        if pattern.search(line):
+            return number
+    return None
 
 
 def create_study(
@@ -186,7 +220,8 @@ def save_definition(
     if started:
         issues = compatibility_issues(old, definition)
         if issues:
-            raise DefinitionError(issues)
+            # The lines of what must stay are where the stored definition has them.
+            raise DefinitionError(locate(issues, experiment.definition_yaml))
     now = utcnow()
     versions = session.scalar(
         sa.select(sa.func.count())

@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 import subprocess
 import zipfile
 from pathlib import Path
@@ -124,6 +125,13 @@ def test_an_edit_after_a_start_is_a_new_version_in_the_export(anna, tutor, parti
     trial = definition_of(tutor).trials["identification"][0]
     broken = edited.replace("factorial:", "factorial_gone:", 1)
     assert anna.post("/console/s/tutor/definition", {"definition": broken}).status_code == 422
+    # A new version that drops a trial with answers: named with its block and line.
+    dropped = re.sub(r"id: exit$", "id: exit_renamed", edited, count=1, flags=re.M)
+    assert dropped != edited
+    refused = anna.post("/console/s/tutor/definition", {"definition": dropped})
+    page = refused.get_data(as_text=True)
+    assert refused.status_code == 422 and "block &#39;exit&#39; has answers and must stay" in page
+    assert "experiment.yaml line" in page
     db.session.expire_all()
     assert tutor.definition_version == 2 and trial.id
 
