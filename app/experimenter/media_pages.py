@@ -12,7 +12,7 @@ from werkzeug.wrappers import Response
 
 from app.errors import ApiError
 from app.experimenter import bp
-from app.experimenter.common import actor, ip, note, page, store, study
+from app.experimenter.common import actor, ip, note, page, store, study, wants_json
 from app.extensions import db
 from app.services import uploads
 from app.services.definitions import definition_of
@@ -44,28 +44,38 @@ def media(slug: str) -> tuple[str, int]:
 
 @bp.post("/s/<slug>/media")
 @login_required
-def upload(slug: str) -> tuple[dict, int]:
-    """Store one uploaded file (field ``file``); answer JSON with its checks or the refusal."""
+def upload(slug: str) -> tuple[dict, int] | Response:
+    """Store uploaded files (field ``file``): the page's script sends one per request and gets
+    JSON with its checks or the refusal; a form sent without the script comes back to the page.
+    """
     experiment = study(slug, "editor", writable=True)
     limit = max_upload_bytes()
     if request.content_length and request.content_length > limit + 64 * 1024:
         raise ApiError(413, "too_large", f"over the limit of {limit // (1024 * 1024)} MB")
-    file = request.files.get("file")
-    if file is None or not file.filename:
+    files = [f for f in request.files.getlist("file") if f.filename]
+    if not files:
         raise ApiError(422, "no_file", "send the file in the form field 'file'")
-    with tempfile.TemporaryDirectory(prefix="avlab-upload-") as tmp:
-        path = Path(tmp) / "upload"
-        file.save(path)
-        row = uploads.store_upload(
-            db.session,
-            experiment,
-            file.filename,
-            path,
-            store=store(),
-            actor=actor(),
-            max_bytes=limit,
-            ip=ip(),
-        )
+    rows = []
+    for file in files:
+        with tempfile.TemporaryDirectory(prefix="avlab-upload-") as tmp:
+            path = Path(tmp) / "upload"
+            file.save(path)
+            rows.append(
+                uploads.store_upload(
+                    db.session,
+                    experiment,
+                    file.filename or "",
+                    path,
+                    store=store(),
+                    actor=actor(),
+                    max_bytes=limit,
+                    ip=ip(),
+                )
+            )
+    if not wants_json():
+        note("console.flash.uploaded", n=len(rows))
+        return redirect(url_for("experimenter.media", slug=slug), code=303)
+    row = rows[0]
     missing = uploads.missing_clips(db.session, experiment)
     return {
         "name": row.name,

@@ -514,3 +514,20 @@ def test_live_tables_and_the_full_report_cached_until_new_answers(app, anna, tut
     later = anna.get("/console/s/tutor/analysis.json").get_json()
     assert later["report"] == {"state": "done", "steps": [], "error": None, "current": False}
     assert sum(c["count"] for c in later["confusion"]["rows"]) == 96
+
+
+def test_upload_without_the_script_takes_several_files(anna, fresh, tutor_dir):
+    clips = sorted((tutor_dir / "media").glob("*.webm"))[:3]
+    handles = [open(c, "rb") for c in clips]
+    try:
+        reply = anna.post(
+            "/console/s/fresh/media",
+            {"file": [(h, c.name) for h, c in zip(handles, clips, strict=True)]},
+            content_type="multipart/form-data",
+        )
+    finally:
+        for h in handles:
+            h.close()
+    assert reply.status_code == 303
+    assert db.session.scalar(sa.select(sa.func.count()).select_from(UploadedMedia)) == 3
+    assert "3 file(s) uploaded." in anna.get("/console/s/fresh/media").get_data(as_text=True)
