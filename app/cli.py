@@ -189,6 +189,7 @@ def export(slug: str, out: Path, include_pilot: bool) -> None:
 @click.option("--visual-factor")
 @click.option("--context-factor")
 @click.option("--seed", type=int, default=20261211, show_default=True)
+@click.option("--include-pilot", is_flag=True, help="Analyse pilot sessions too (from SLUG).")
 @with_appcontext
 def analyze(
     slug: str | None,
@@ -198,6 +199,7 @@ def analyze(
     visual_factor: str | None,
     context_factor: str | None,
     seed: int,
+    include_pilot: bool,
 ) -> None:
     """Regenerate every table and figure of a study (from the database or an export)."""
     from analysis.errors import AnalysisInputError
@@ -210,7 +212,7 @@ def analyze(
         source = csv_dir
         if source is None:
             source = Path(tmp) / "export"
-            write_export(db.session, _experiment(slug or ""), source)
+            write_export(db.session, _experiment(slug or ""), source, include_pilot=include_pilot)
         try:
             written = analyze_export(
                 source,
