@@ -100,7 +100,6 @@ ROUTES = [
     Route("delete_study", "POST", f"{S}/delete", "owner", {"confirm": "not the slug"}),
     Route("team", "GET", f"{S}/team", "viewer"),
     Route("share", "POST", f"{S}/team", "owner", {"username": "spare", "role": "viewer"}),
-    Route("unshare", "POST", f"{S}/team/remove", "owner", {"username": "edith"}, once=True),
     Route("log", "GET", f"{S}/log", "viewer"),
     Route("accounts", "GET", "/console/accounts", "admin"),
     Route(
@@ -121,6 +120,9 @@ ROUTES = [
         {"password": "new long password"},
     ),
 ]
+ROUTES.append(  # last: it takes the editor's role away
+    Route("unshare", "POST", f"{S}/team/remove", "owner", {"username": "edith"}, once=True)
+)
 NOT_CONSOLE_ACTIONS = {"login", "logout"}  # the login views belong to the login security
 
 
@@ -197,10 +199,16 @@ def _allowed(role: str, need: str) -> bool:
     return role in ORDER and ORDER.index(role) >= ORDER.index(need)
 
 
-@pytest.mark.parametrize("route", ROUTES, ids=lambda r: r.id)
-def test_access(app, world, route):
-    # Denied roles first, then the allowed ones from the lowest up (a route that uses
-    # something up is called by its lowest allowed role only).
+def test_access(app, world):
+    # One study for all routes, in order: every call leaves it usable for the next (the one
+    # route that takes something away, unshare, comes last). Within a route, denied roles
+    # first, then the allowed ones from the lowest up.
+    for route in ROUTES:
+        check_route(app, world, route)
+
+
+def check_route(app, world, route: Route) -> None:
+    """Call one route as every role and check who gets in."""
     roles = sorted(
         ROLES, key=lambda r: (_allowed(r, route.need), ORDER.index(r) if r in ORDER else -1)
     )
@@ -210,35 +218,33 @@ def test_access(app, world, route):
         reply = _call(console, route, world, n)
         body = reply.get_data().decode("utf-8", "replace")
         reply.close()
+        where = (route.id, role, reply.status_code)
         if role == "anonymous":
-            assert reply.status_code == 302, (role, reply.status_code)
-            assert "/console/login" in reply.headers["Location"]
+            assert reply.status_code == 302, where
+            assert "/console/login" in reply.headers["Location"], where
         elif _allowed(role, route.need):
             if route.once and allowed_calls:
                 continue
             allowed_calls += 1
-            assert reply.status_code not in (302, 401, 403, 404, 405, 500), (
-                role,
-                reply.status_code,
-                body[:300],
-            )
+            assert reply.status_code not in (302, 401, 403, 404, 405, 500), (*where, body[:300])
         elif route.need == "admin" or role == "other":
-            assert reply.status_code == 404, (role, reply.status_code)
+            assert reply.status_code == 404, where
             # Nothing of the study: neither its title nor a participant (the slug asked for
             # may be echoed).
-            assert TITLE not in body and world["values"]["{STARTED}"] not in body
+            assert TITLE not in body and world["values"]["{STARTED}"] not in body, where
         else:
-            assert reply.status_code == 403, (role, reply.status_code)
-    assert allowed_calls >= 1
+            assert reply.status_code == 403, where
+    assert allowed_calls >= 1, route.id
 
 
-@pytest.mark.parametrize("route", [r for r in ROUTES if r.method == "POST"], ids=lambda r: r.id)
-def test_csrf_refused(app, world, route):
-    role = "admin" if route.need == "admin" else "owner"
-    console = console_for(app, role, world)
-    before = db.session.scalar(sa.select(sa.func.count()).select_from(AuditEntry))
-    reply = _call(console, route, world, 0, with_token=False)
-    assert reply.status_code == 403
-    assert "csrf" in reply.get_data(as_text=True).lower()
-    db.session.expire_all()
-    assert db.session.scalar(sa.select(sa.func.count()).select_from(AuditEntry)) == before
+def test_csrf_refused_on_every_state_changing_route(app, world):
+    consoles = {role: console_for(app, role, world) for role in ("owner", "admin")}
+    for route in (r for r in ROUTES if r.method == "POST"):
+        console = consoles["admin" if route.need == "admin" else "owner"]
+        before = db.session.scalar(sa.select(sa.func.count()).select_from(AuditEntry))
+        reply = _call(console, route, world, 0, with_token=False)
+        assert reply.status_code == 403, route.id
+        assert "csrf" in reply.get_data(as_text=True).lower(), route.id
+        db.session.expire_all()
+        after = db.session.scalar(sa.select(sa.func.count()).select_from(AuditEntry))
+        assert after == before, route.id
