@@ -54,6 +54,7 @@ def preview(slug: str) -> Response:
         request.form.get("block", ""),
         request.form.get("trial", ""),
         actor=actor(),
+        ip=ip(),
     )
     return redirect(url_for("participant.landing", token=participant.token), code=303)
 

@@ -9,6 +9,7 @@ from flask_login import login_required
 from werkzeug.wrappers import Response
 
 from app.definition import DefinitionError, Issue
+from app.errors import ApiError
 from app.experimenter import bp
 from app.experimenter.common import actor, ip, note, page, store, study
 from app.extensions import db
@@ -120,6 +121,17 @@ def definition(slug: str) -> tuple[str, int] | Response:
         versions=studies.versions_of(db.session, experiment),
         status=422 if error else 200,
     )
+
+
+@bp.get("/s/<slug>/definition/v<int:version>")
+@login_required
+def definition_version(slug: str, version: int) -> tuple[str, int]:
+    """Show an earlier version of the definition (read-only)."""
+    experiment = study(slug)
+    kept = {v.version: v for v in studies.versions_of(db.session, experiment)}
+    if version not in kept:
+        raise ApiError(404, "not_found", f"no version {version} of {slug}")
+    return page("version.html", version=kept[version])
 
 
 @bp.post("/s/<slug>/archive")

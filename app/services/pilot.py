@@ -69,6 +69,7 @@ def preview_trial(
     trial_id: str,
     *,
     actor: User | None,
+    ip: str | None = None,
 ) -> Participant:
     """Start a pilot session whose plan is one trial, so the runner shows exactly that trial.
 
@@ -118,6 +119,14 @@ def preview_trial(
             practice=trial.practice,
             first=item.first if item is not None else None,
         )
+    )
+    audit.record(
+        session,
+        "pilot.preview",
+        actor=actor,
+        experiment_slug=experiment.slug,
+        detail={"participant": participant.public_id, "block": block_id, "trial": trial_id},
+        ip=ip,
     )
     session.commit()
     return participant

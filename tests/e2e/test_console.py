@@ -172,6 +172,7 @@ PAGES = [
     ("new", "/console/new"),
     ("overview", "/console/s/tutor/"),
     ("definition", "/console/s/tutor/definition"),
+    ("version", "/console/s/tutor/definition/v1"),
     ("media", "/console/s/tutor/media"),
     ("pilot", "/console/s/tutor/pilot"),
     ("recruitment", "/console/s/tutor/recruitment"),

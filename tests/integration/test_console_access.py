@@ -47,6 +47,7 @@ ROUTES = [
     Route("study", "GET", f"{S}/", "viewer"),
     Route("definition", "GET", f"{S}/definition", "viewer"),
     Route("definition", "POST", f"{S}/definition", "editor", {"definition": "{TEXT}"}),
+    Route("definition_version", "GET", f"{S}/definition/v1", "viewer"),
     Route("media", "GET", f"{S}/media", "viewer"),
     Route("upload", "POST", f"{S}/media", "editor"),
     Route("head_clip", "POST", f"{S}/media/head", "editor", {"clip": "", "text": "hej"}),

@@ -119,6 +119,9 @@ def test_an_edit_after_a_start_is_a_new_version_in_the_export(anna, tutor, parti
     participants.started(tutor)
     rows = _rows(anna.get("/console/s/tutor/export.zip").data, "participants.csv")
     assert [r["definition_version"] for r in rows] == ["1", "2"]
+    old = anna.get("/console/s/tutor/definition/v1").get_data(as_text=True)
+    assert "Känslor hos en talande lärare" in old and "readonly" in old
+    assert anna.get("/console/s/tutor/definition/v3").status_code == 404
     # An edit that would break stored answers (a trial removed) is refused, nothing changes.
     from app.services.definitions import definition_of
 
