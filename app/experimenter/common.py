@@ -6,8 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from flask import current_app, flash, g, render_template, request
-from flask_login import current_user
+from flask import current_app, flash, g, redirect, render_template, request, url_for
+from flask_login import current_user, logout_user
 
 from app.errors import ApiError
 from app.experimenter import bp
@@ -93,6 +93,19 @@ def note(key: str, **values: Any) -> None:
 def wants_json() -> bool:
     """Return whether the caller is a console script (it asks for JSON)."""
     return request.accept_mimetypes.best == "application/json" or request.path.endswith(".json")
+
+
+@bp.before_request
+def _refuse_disabled() -> Any:
+    """End the session of a disabled account at its next console request.
+
+    (The login security also ends it through ``session_version``; this keeps the console safe
+    on its own.)
+    """
+    if current_user.is_authenticated and getattr(current_user, "disabled", False):
+        logout_user()
+        return redirect(url_for("experimenter.login"), code=303)
+    return None
 
 
 @bp.errorhandler(ApiError)
