@@ -37,13 +37,16 @@ def _progress(message: str) -> None:
 
 
 @contextmanager
-def export_folder(source: str, stack: ExitStack, *, folder: bool | None = None) -> Iterator[Path]:
+def export_folder(
+    source: str, stack: ExitStack, *, folder: bool | None = None, include_pilot: bool = False
+) -> Iterator[Path]:
     """Yield ``source`` as an export folder: itself if it is one, else the study of that slug.
 
     :param source: an export folder, or the slug of an experiment in the database.
     :param stack: owns the temporary folder of a database export.
     :param folder: True/False when the caller knows which ``source`` is; None: a folder
         that exists is read as an export, anything else is a slug.
+    :param include_pilot: a database export keeps the pilot sessions too.
     """
     path = Path(source)
     if folder or (folder is None and path.is_dir()):
@@ -55,7 +58,7 @@ def export_folder(source: str, stack: ExitStack, *, folder: bool | None = None) 
 
     experiment = _experiment(source)
     target = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="avlab-"))) / source
-    write_export(db.session, experiment, target)
+    write_export(db.session, experiment, target, include_pilot=include_pilot)
     yield target
 
 
@@ -90,18 +93,23 @@ def source_options(what: str) -> Callable[[Callable[..., Any]], Callable[..., An
     return decorate
 
 
-def _source(slug: str | None, csv_dir: Path | None, stack: ExitStack) -> Path:
+def _source(
+    slug: str | None, csv_dir: Path | None, stack: ExitStack, *, include_pilot: bool = False
+) -> Path:
     """Return the export folder of ``SLUG`` or ``--csv`` (exactly one must be given)."""
     if (slug is None) == (csv_dir is None):
         raise click.UsageError("give either SLUG (from the database) or --csv EXPORT_DIR")
     return stack.enter_context(
-        export_folder(str(csv_dir or slug), stack, folder=csv_dir is not None)
+        export_folder(
+            str(csv_dir or slug), stack, folder=csv_dir is not None, include_pilot=include_pilot
+        )
     )
 
 
 @click.command("analyze")
 @source_options("The export folder to analyse")
 @role_options
+@click.option("--include-pilot", is_flag=True, help="Analyse pilot sessions too (from SLUG).")
 @with_appcontext
 def analyze(
     slug: str | None,
@@ -111,12 +119,13 @@ def analyze(
     visual_factor: str | None,
     context_factor: str | None,
     seed: int,
+    include_pilot: bool,
 ) -> None:
     """Regenerate every table and figure of a study (from the database or an export)."""
     from analysis.report import analyze_export
 
     with ExitStack() as stack:
-        source = _source(slug, csv_dir, stack)
+        source = _source(slug, csv_dir, stack, include_pilot=include_pilot)
         _run(
             analyze_export,
             source,

@@ -32,6 +32,16 @@ ANSWER_KINDS = ("forced_choice", "pairwise", "question")
 
 # participants.csv: ``participant``, the demographic answers by question id, then these.
 PARTICIPANT_TAIL = ("started_at", "completed_at", "status", "list")
+# Who recruited the participant and under which ids, whether it was a pilot, which version of
+# the definition they ran (DESIGN.md, participants.csv); after PARTICIPANT_TAIL.
+RECRUITMENT_COLUMNS = (
+    "recruitment",
+    "external_id",
+    "study_id",
+    "session_id",
+    "pilot",
+    "definition_version",
+)
 # Statuses that count as a completed session (other tools' exports spell it differently).
 COMPLETED_STATUSES = frozenset({"completed", "complete", "finished", "done"})
 
@@ -54,4 +64,4 @@ def answer_columns(factor_names: Sequence[str]) -> list[str]:
 
 def participant_columns(demographic_ids: Sequence[str]) -> list[str]:
     """Return the header of participants.csv for a study with these demographic questions."""
-    return ["participant", *demographic_ids, *PARTICIPANT_TAIL]
+    return ["participant", *demographic_ids, *PARTICIPANT_TAIL, *RECRUITMENT_COLUMNS]

@@ -39,12 +39,19 @@ def _retry_on_conflict(session: Session, attempt: Callable[[], T], tries: int = 
 
 
 def _next_public_number(session: Session, experiment: Experiment) -> int:
-    count = session.scalar(
-        sa.select(sa.func.count())
-        .select_from(Participant)
-        .where(Participant.experiment_id == experiment.id)
+    # After the highest number given so far (not a count): a deleted participant's id is never
+    # given again, and pilots (pilot-001...) use up no numbers.
+    last = session.scalar(
+        sa.select(Participant.public_id)
+        .where(
+            Participant.experiment_id == experiment.id,
+            Participant.pilot.is_(False),
+            Participant.public_id.like("P%"),
+        )
+        .order_by(sa.func.length(Participant.public_id).desc(), Participant.public_id.desc())
+        .limit(1)
     )
-    return int(count or 0) + 1
+    return int(last[1:]) + 1 if last and last[1:].isdigit() else 1
 
 
 def create_participants(session: Session, experiment: Experiment, n: int) -> list[Participant]:
@@ -83,11 +90,15 @@ def join(
     *,
     external_id: str | None = None,
     known_token: str | None = None,
+    recruitment: str | None = None,
+    study_id: str | None = None,
+    session_id: str | None = None,
 ) -> Participant:
     """Return the participant for a visitor of an open link, minting one if needed.
 
     A browser that already joined (``known_token`` from its cookie) or a recruiting-service id
     seen before (``external_id``) gets its own session back instead of a second one.
+    ``recruitment``, ``study_id`` and ``session_id`` are the recruiting service's name and ids.
     """
     experiment = session.get(Experiment, link.experiment_id)
     assert experiment is not None
@@ -126,6 +137,9 @@ def join(
             public_id=f"P{_next_public_number(session, experiment):04d}",
             recruitment_link_id=link.id,
             external_id=external_id,
+            recruitment=recruitment,
+            study_id=study_id,
+            session_id=session_id,
         )
         session.add(participant)
         session.commit()
