@@ -75,6 +75,10 @@ class Experiment(db.Model):
     definition_yaml: Mapped[str] = mapped_column(sa.Text)
     definition_sha256: Mapped[str] = mapped_column(sa.String(64))
     is_open: Mapped[bool] = mapped_column(default=True)
+    # Counters moved atomically (UPDATE ... SET n = n + 1) so that concurrent joins and starts
+    # never draw the same public number or participant index.
+    participants_made: Mapped[int] = mapped_column(default=0, server_default="0")
+    sessions_started: Mapped[int] = mapped_column(default=0, server_default="0")
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
 
@@ -128,6 +132,9 @@ class RecruitmentLink(db.Model):
     experiment_id: Mapped[int] = mapped_column(sa.ForeignKey("experiment.id"), index=True)
     token: Mapped[str] = mapped_column(sa.String(64), unique=True)
     quota: Mapped[int | None]
+    # Participants minted so far; raised by a conditional UPDATE that also checks the quota,
+    # so that the quota holds exactly under concurrent joins on every backend.
+    minted: Mapped[int] = mapped_column(default=0, server_default="0")
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
 
     experiment: Mapped[Experiment] = relationship()
@@ -165,6 +172,13 @@ class Participant(db.Model):
     started_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
     completed_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
     last_seen_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    # Answers are stored strictly in plan order, so ``answered`` is also the next seq to answer;
+    # an answer is stored only by the request whose UPDATE moves it from seq to seq + 1.
+    answered: Mapped[int] = mapped_column(default=0, server_default="0")
+    items: Mapped[int] = mapped_column(default=0, server_default="0")  # size of the stored plan
+    # SHA-256 chained over the participant's answers in order (``app.integrity``): the head
+    # tells a deleted last answer, each answer's ``chain`` an edited or deleted earlier one.
+    answer_chain: Mapped[str | None] = mapped_column(sa.String(64))
 
     experiment: Mapped[Experiment] = relationship(back_populates="participants")
     presentations: Mapped[list[Presentation]] = relationship(
@@ -214,6 +228,7 @@ class Answer(db.Model):
     autoplay_blocked: Mapped[bool | None]
     media_error: Mapped[str | None] = mapped_column(sa.String(256))
     playback: Mapped[dict[str, Any] | None] = mapped_column(sa.JSON)  # the full client log
+    chain: Mapped[str | None] = mapped_column(sa.String(64))  # see Participant.answer_chain
 
     presentation: Mapped[Presentation] = relationship(back_populates="answer")
 

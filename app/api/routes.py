@@ -11,6 +11,7 @@ from app.api import bp
 from app.api.openapi import openapi_document
 from app.errors import ApiError
 from app.extensions import csrf, db, limiter
+from app.jsonbody import BadJson, parse_strict
 from app.models import MediaFile, Participant
 from app.runner_payload import runner_document
 from app.services import answers as answer_svc
@@ -50,10 +51,12 @@ def _participant() -> Participant:
 def _json_body() -> Any:
     if request.content_length and request.content_length > current_app.config["MAX_ANSWER_BYTES"]:
         raise ApiError(413, "too_large", "the request body is too large")
-    body = request.get_json(silent=True)
-    if body is None:
+    if not request.is_json:
         raise ApiError(400, "bad_request", "the body must be JSON (Content-Type: application/json)")
-    return body
+    try:
+        return parse_strict(request.get_data(cache=False))
+    except BadJson as exc:
+        raise ApiError(400, "bad_json", str(exc)) from None
 
 
 def media_url(media: MediaFile) -> str:
@@ -74,15 +77,17 @@ def session_state() -> Response:
 @limiter.limit(_answer_limit, key_func=_token_key)
 def post_answer() -> tuple[Response, int]:
     """Store one answer (idempotent by its key); 201 when stored now, 200 when already."""
+    body = _json_body()
     participant = _participant()
-    recorded = answer_svc.record_answer(db.session, participant, _json_body())
+    # Read before the commit, which expires the participant: no query after it.
+    spec = definition_of(participant.experiment).spec.completion
+    recorded = answer_svc.record_answer(db.session, participant, body)
     completion = None
     if recorded.completed:
-        spec = definition_of(participant.experiment).spec.completion
         completion = {"message": spec.message, "code": spec.code, "redirect_url": spec.redirect_url}
     body = {
-        "answer_id": recorded.answer.id,
-        "seq": recorded.answer.presentation.seq,
+        "answer_id": recorded.answer_id,
+        "seq": recorded.seq,
         "stored": True,
         "duplicate": not recorded.created,
         "answered": recorded.answered,
@@ -97,8 +102,9 @@ def post_answer() -> tuple[Response, int]:
 @limiter.limit(_answer_limit, key_func=_token_key)
 def post_event() -> tuple[Response, int]:
     """Store a playback problem or another client event."""
+    body = _json_body()
     participant = _participant()
-    event = answer_svc.record_event(db.session, participant, _json_body())
+    event = answer_svc.record_event(db.session, participant, body)
     return jsonify(event_id=event.id, stored=True), 201
 
 

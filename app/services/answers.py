@@ -13,6 +13,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app.errors import ApiError
+from app.integrity import CHAINED_FIELDS, link
 from app.kinds import AnswerInvalid, Context, kind_of
 from app.models import Answer, ClientEvent, Participant, Presentation, utcnow
 from app.services.definitions import definition_of
@@ -33,9 +34,13 @@ EVENT_KINDS = (
 
 @dataclass(frozen=True)
 class Recorded:
-    """The stored answer, whether this request created it, and the session's state after it."""
+    """The stored answer, whether this request created it, and the session's state after it.
 
-    answer: Answer
+    Plain values, not ORM objects: after the commit they are read without another query.
+    """
+
+    answer_id: int
+    seq: int
     created: bool
     completed: bool
     answered: int
@@ -82,23 +87,18 @@ def _flag(payload: dict[str, Any], field: str) -> bool | None:
     return value
 
 
-def first_unanswered(session: Session, participant: Participant) -> Presentation | None:
-    """Return the participant's first presentation without an answer, or None when done."""
-    return session.scalar(
-        sa.select(Presentation)
-        .outerjoin(Answer)
-        .where(Presentation.participant_id == participant.id, Answer.id.is_(None))
-        .order_by(Presentation.seq)
-        .limit(1)
-    )
-
-
 def record_answer(session: Session, participant: Participant, payload: Any) -> Recorded:
     """Validate and store one answer; the same idempotency key sent again is stored once.
 
     Refusals (nothing stored): 409 ``already_answered`` for a second answer to a trial (another
     tab), 409 ``out_of_order`` for an answer ahead of the first unanswered trial, 409
     ``session_completed``, 404 ``no_such_trial``, 422 ``invalid_answer``.
+
+    Answers are stored strictly in plan order, so the participant's ``answered`` counter is the
+    one seq that may be answered next. The request that moves it (a conditional UPDATE, which
+    the database serialises per participant) is the one that stores the answer; a racing
+    duplicate finds it moved and answers as a replay. A fresh answer costs four statements:
+    the presentation, the experiment (for its definition), the UPDATE and the INSERT.
     """
     if not isinstance(payload, dict):
         raise ApiError(400, "bad_request", "the body must be a JSON object")
@@ -107,9 +107,11 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
         raise ApiError(
             422, "invalid_answer", "idempotency_key must be 8 to 64 letters, digits, '-' or '_'"
         )
-    existing = _answer_by_key(session, key)
-    if existing is not None:
-        return _replay(session, participant, existing)
+    seq = payload.get("seq")
+    if participant.status != "started" or seq != participant.answered:
+        existing = _answer_by_key(session, key)
+        if existing is not None:
+            return _replay(participant, existing)
     if participant.status == "completed":
         raise ApiError(
             409, "session_completed", "This session is complete; nothing more can be answered."
@@ -119,6 +121,14 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
     seq = _number(payload, "seq", low=0, high=10**6, integer=True)
     if seq is None:
         raise ApiError(422, "invalid_answer", "seq (the trial's number in the session) is required")
+    if seq >= participant.items:
+        raise ApiError(404, "no_such_trial", f"this session has no trial number {seq}")
+    if seq < participant.answered:
+        raise _already_answered(seq)
+    if seq > participant.answered:
+        raise ApiError(
+            409, "out_of_order", f"trial number {participant.answered} must be answered first"
+        )
     presentation = session.scalar(
         sa.select(Presentation).where(
             Presentation.participant_id == participant.id, Presentation.seq == seq
@@ -126,45 +136,73 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
     )
     if presentation is None:
         raise ApiError(404, "no_such_trial", f"this session has no trial number {seq}")
-    if presentation.answer is not None:
-        raise ApiError(
-            409, "already_answered", f"trial number {seq} already has an answer (from another tab?)"
-        )
-    nxt = first_unanswered(session, participant)
-    if nxt is not None and nxt.seq != seq:
-        raise ApiError(409, "out_of_order", f"trial number {nxt.seq} must be answered first")
     answer = _build_answer(participant, presentation, payload, key)
+    answer.chain = link(participant.answer_chain, _chained_fields(answer, presentation))
+    total = participant.items
+    completed = seq + 1 >= total
+    now = answer.received_at
+    moved = session.execute(
+        sa.update(Participant)
+        .where(Participant.id == participant.id, Participant.answered == seq)
+        .values(
+            answered=seq + 1,
+            answer_chain=answer.chain,
+            last_seen_at=now,
+            **({"status": "completed", "completed_at": now} if completed else {}),
+        )
+        .execution_options(synchronize_session=False)
+    ).rowcount
+    if moved != 1:
+        session.rollback()
+        return _after_race(session, participant, key, seq)
     session.add(answer)
     try:
         session.flush()
     except IntegrityError:
-        # A concurrent request with the same key or for the same trial won the race.
         session.rollback()
-        raced = _answer_by_key(session, key)
-        if raced is not None:
-            return _replay(session, participant, raced)
-        raise ApiError(
-            409, "already_answered", f"trial number {seq} already has an answer (from another tab?)"
-        ) from None
-    answered, total = progress(session, participant)
-    completed = answered >= total
-    if completed:
-        participant.status = "completed"
-        participant.completed_at = utcnow()
-    participant.last_seen_at = utcnow()
+        return _after_race(session, participant, key, seq)
+    answer_id = answer.id
     session.commit()
-    return Recorded(answer, True, completed, answered, total)
+    return Recorded(answer_id, seq, True, completed, seq + 1, total)
+
+
+def _after_race(session: Session, participant: Participant, key: str, seq: int) -> Recorded:
+    """Answer a request that lost the race for its trial: a replay if it was its own key."""
+    raced = _answer_by_key(session, key)
+    if raced is not None:
+        return _replay(participant, raced)
+    raise _already_answered(seq)
+
+
+def _already_answered(seq: int) -> ApiError:
+    return ApiError(
+        409, "already_answered", f"trial number {seq} already has an answer (from another tab?)"
+    )
+
+
+def _chained_fields(answer: Answer, presentation: Presentation) -> dict[str, Any]:
+    """Return what the hash chain covers of an answer (``app.integrity.CHAINED_FIELDS``)."""
+    row = {name: getattr(answer, name, None) for name in CHAINED_FIELDS}
+    row.update(seq=presentation.seq, block=presentation.block, trial=presentation.trial)
+    return row
 
 
 def _answer_by_key(session: Session, key: str) -> Answer | None:
     return session.scalar(sa.select(Answer).where(Answer.idempotency_key == key))
 
 
-def _replay(session: Session, participant: Participant, answer: Answer) -> Recorded:
+def _replay(participant: Participant, answer: Answer) -> Recorded:
     if answer.presentation.participant_id != participant.id:
         raise ApiError(409, "key_reused", "this idempotency key belongs to another answer")
-    answered, total = progress(session, participant)
-    return Recorded(answer, False, participant.status == "completed", answered, total)
+    answered, total = progress(participant)
+    return Recorded(
+        answer.id,
+        answer.presentation.seq,
+        False,
+        participant.status == "completed",
+        answered,
+        total,
+    )
 
 
 def _build_answer(
@@ -201,7 +239,7 @@ def _build_answer(
     if media_error is not None and not isinstance(media_error, str):
         raise ApiError(422, "invalid_answer", "playback.media_error must be text")
     return Answer(
-        presentation=presentation,
+        presentation_id=presentation.id,
         idempotency_key=key,
         response=response,
         rt_ms=_number(payload, "rt_ms", low=0, high=MAX_RT_MS),

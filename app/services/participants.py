@@ -14,7 +14,7 @@ from sqlalchemy.orm import Session
 from app.design import build_plan, choose_list, new_seed
 from app.errors import ApiError
 from app.kinds import AnswerInvalid, normalise_question_answer
-from app.models import Answer, Experiment, Participant, Presentation, RecruitmentLink, utcnow
+from app.models import Experiment, Participant, Presentation, RecruitmentLink, utcnow
 from app.services.definitions import definition_of
 
 TOKEN_BYTES = 24  # 192 bits from the OS's CSPRNG: guessing a link is hopeless
@@ -38,13 +38,17 @@ def _retry_on_conflict(session: Session, attempt: Callable[[], T], tries: int = 
     raise AssertionError("unreachable")
 
 
-def _next_public_number(session: Session, experiment: Experiment) -> int:
-    count = session.scalar(
-        sa.select(sa.func.count())
-        .select_from(Participant)
-        .where(Participant.experiment_id == experiment.id)
+def _claim(session: Session, column: sa.orm.InstrumentedAttribute[int], row_id: int, n: int) -> int:
+    """Raise a counter of the experiment by ``n`` in this transaction; return its old value.
+
+    The UPDATE comes first: it takes the row's lock (the database's write lock on SQLite)
+    until the transaction ends, so concurrent writers are served one after the other and the
+    value read back is this transaction's own.
+    """
+    session.execute(
+        sa.update(Experiment).where(Experiment.id == row_id).values({column: column + n})
     )
-    return int(count or 0) + 1
+    return int(session.scalar(sa.select(column).where(Experiment.id == row_id)) or 0) - n
 
 
 def create_participants(session: Session, experiment: Experiment, n: int) -> list[Participant]:
@@ -53,7 +57,7 @@ def create_participants(session: Session, experiment: Experiment, n: int) -> lis
         raise ValueError("the number of participants must be between 1 and 100000")
 
     def attempt() -> list[Participant]:
-        first = _next_public_number(session, experiment)
+        first = _claim(session, Experiment.participants_made, experiment.id, n) + 1
         made = [
             Participant(experiment=experiment, token=new_token(), public_id=f"P{first + i:04d}")
             for i in range(n)
@@ -110,21 +114,23 @@ def join(
     if not experiment.is_open:
         raise ApiError(410, "study_closed", "This study is closed.")
     quota = link.quota if link.quota is not None else definition_of(experiment).spec.quota
-    if quota is not None:
-        minted = session.scalar(
-            sa.select(sa.func.count())
-            .select_from(Participant)
-            .where(Participant.recruitment_link_id == link.id)
-        )
-        if (minted or 0) >= quota:
-            raise ApiError(410, "study_full", "This study has all the participants it needs.")
+    link_id, experiment_id = link.id, experiment.id
 
     def attempt() -> Participant:
+        # One conditional UPDATE both checks and takes a place: under concurrent joins the
+        # database serialises them on the link's row, so the quota holds exactly.
+        claim = sa.update(RecruitmentLink).where(RecruitmentLink.id == link_id)
+        if quota is not None:
+            claim = claim.where(RecruitmentLink.minted < quota)
+        if session.execute(claim.values(minted=RecruitmentLink.minted + 1)).rowcount != 1:
+            session.rollback()
+            raise ApiError(410, "study_full", "This study has all the participants it needs.")
+        number = _claim(session, Experiment.participants_made, experiment_id, 1) + 1
         participant = Participant(
-            experiment=experiment,
+            experiment_id=experiment_id,
             token=new_token(),
-            public_id=f"P{_next_public_number(session, experiment):04d}",
-            recruitment_link_id=link.id,
+            public_id=f"P{number:04d}",
+            recruitment_link_id=link_id,
             external_id=external_id,
         )
         session.add(participant)
@@ -190,18 +196,17 @@ def start(
     participant_id = participant.id
 
     def attempt() -> Participant:
-        current = session.get(Participant, participant_id)
-        assert current is not None
+        # The start counter's lock orders concurrent starts of the experiment; read after it,
+        # the participant's state is the latest (a second tab sees the first one's start).
+        index = _claim(session, Experiment.sessions_started, experiment.id, 1)
+        current = session.execute(
+            sa.select(Participant)
+            .where(Participant.id == participant_id)
+            .execution_options(populate_existing=True)
+        ).scalar_one()
         if current.status in ("started", "completed"):
+            session.rollback()
             return current
-        index = (
-            session.scalar(
-                sa.select(sa.func.coalesce(sa.func.max(Participant.participant_index), -1)).where(
-                    Participant.experiment_id == experiment.id
-                )
-            )
-            + 1
-        )
         list_id = choose_list(definition.list_ids(), list_load(session, experiment, recent_minutes))
         seed = new_seed()
         plan = build_plan(definition, seed=seed, participant_index=index, list_id=list_id)
@@ -214,6 +219,8 @@ def start(
         current.demographics = clean
         current.user_agent = (user_agent or "")[:512] or None
         current.status = "started"
+        current.items = len(plan.items)
+        current.answered = 0
         current.started_at = now
         current.last_seen_at = now
         kinds = {b.id: b.kind for b in definition.spec.blocks}
@@ -254,23 +261,6 @@ def list_load(session: Session, experiment: Experiment, recent_minutes: int) -> 
     return {list_id: count for list_id, count in rows}
 
 
-def progress(session: Session, participant: Participant) -> tuple[int, int]:
+def progress(participant: Participant) -> tuple[int, int]:
     """Return (answered, total) over the participant's stored plan."""
-    total = (
-        session.scalar(
-            sa.select(sa.func.count())
-            .select_from(Presentation)
-            .where(Presentation.participant_id == participant.id)
-        )
-        or 0
-    )
-    answered = (
-        session.scalar(
-            sa.select(sa.func.count())
-            .select_from(Answer)
-            .join(Presentation)
-            .where(Presentation.participant_id == participant.id)
-        )
-        or 0
-    )
-    return int(answered), int(total)
+    return participant.answered, participant.items
