@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import secrets
+import time
 from pathlib import Path
 from typing import Any
 
@@ -28,11 +29,24 @@ def create_app(config: type[Config] | dict[str, Any] | None = None) -> Flask:
         instance_relative_config=True,
     )
     configure_settings(app, config)
+    configure_logging(app)
     register_extensions(app)
     register_blueprints(app)
     register_error_handlers(app)
     register_template_helpers(app)
+    register_security(app)
     return app
+
+
+# Settings an operator gives in the environment: variable -> (config key, converter).
+ENVIRONMENT_SETTINGS: dict[str, tuple[str, Any]] = {
+    "AVLAB_RATELIMIT_STORAGE": ("RATELIMIT_STORAGE_URI", str),
+    "AVLAB_RATELIMITS": ("RATELIMIT_ENABLED", lambda v: v.lower() not in ("0", "off", "false")),
+    "AVLAB_TRUSTED_PROXIES": ("TRUSTED_PROXIES", str),
+    "AVLAB_FRAME_ANCESTORS": ("FRAME_ANCESTORS", str),
+    "AVLAB_CONSOLE_IDLE_MINUTES": ("CONSOLE_IDLE_MINUTES", int),
+    "AVLAB_RETENTION_DAYS": ("RETENTION_DAYS", int),
+}
 
 
 def configure_settings(app: Flask, config: type[Config] | dict[str, Any] | None) -> None:
@@ -53,7 +67,10 @@ def configure_settings(app: Flask, config: type[Config] | dict[str, Any] | None)
     if app.config["SQLALCHEMY_DATABASE_URI"].startswith("sqlite"):
         # SQLite's pool has no use for pre-ping, and the in-memory database must be one
         # connection shared by every thread (the test client runs views in this thread).
-        options = {"connect_args": {"check_same_thread": False}}
+        options: dict[str, Any] = {
+            "connect_args": {"check_same_thread": False},
+            "hide_parameters": True,
+        }
         if app.config["SQLALCHEMY_DATABASE_URI"] in ("sqlite://", "sqlite:///:memory:"):
             from sqlalchemy.pool import StaticPool
 
@@ -65,6 +82,9 @@ def configure_settings(app: Flask, config: type[Config] | dict[str, Any] | None)
         app.config["SECRET_KEY"] = _instance_secret(Path(app.instance_path))
     if os.environ.get("AVLAB_SECURE_COOKIES") == "1":
         app.config["SESSION_COOKIE_SECURE"] = True
+    for variable, (key, convert) in ENVIRONMENT_SETTINGS.items():
+        if os.environ.get(variable):
+            app.config[key] = convert(os.environ[variable])
     if not app.config.get("MEDIA_FOLDER"):
         app.config["MEDIA_FOLDER"] = str(Path(app.instance_path) / "media")
 
@@ -86,6 +106,22 @@ def _instance_secret(instance: Path) -> str:
     return path.read_text().strip()
 
 
+def configure_logging(app: Flask) -> None:
+    """Redact participant tokens from every log record of the process."""
+    from app import logredact
+
+    logredact.install()
+
+
+def register_security(app: Flask) -> None:
+    """Security headers, the trusted-proxy boundary, warnings about unsafe settings."""
+    from app import security
+
+    security.register_headers(app)
+    security.register_proxy(app)
+    security.warn_about_settings(app)
+
+
 def register_extensions(app: Flask) -> None:
     """Bind the extensions to this app."""
     from app.extensions import csrf, db, limiter, login_manager, migrate, register_sqlite_pragmas
@@ -101,7 +137,26 @@ def register_extensions(app: Flask) -> None:
 
     @login_manager.user_loader
     def load_user(user_id: str) -> User | None:
-        return db.session.get(User, int(user_id))
+        # Server-side session checks: logout and password change end sessions everywhere,
+        # an idle session expires. A refused cookie is emptied.
+        from flask import session
+
+        from app.experimenter.routes import SESSION_SEEN, SESSION_VERSION
+        from app.services.accounts import session_is_valid
+
+        user = db.session.get(User, int(user_id))
+        now = time.time()
+        if not session_is_valid(
+            user,
+            session.get(SESSION_VERSION),
+            session.get(SESSION_SEEN),
+            idle_minutes=app.config["CONSOLE_IDLE_MINUTES"],
+        ):
+            session.clear()
+            return None
+        if now - session[SESSION_SEEN] > 30:  # rewrite the cookie at most twice a minute
+            session[SESSION_SEEN] = int(now)
+        return user
 
 
 def register_blueprints(app: Flask) -> None:

@@ -21,6 +21,14 @@ from app.definition import DefinitionError
 from app.extensions import db
 from app.media import MediaStore
 from app.models import Experiment, User
+from app.serving import (
+    DEFAULT_CONNECTION_LIMIT,
+    DEFAULT_THREADS,
+    ServeOptions,
+    default_workers,
+    serve_waitress,
+)
+from app.serving import serve as run_server
 
 DEMO_DEFINITION = ROOT / "examples" / "tutor" / "experiment.yaml"
 
@@ -227,26 +235,41 @@ def analyze(
 @main.command("serve")
 @click.option("--host", default="127.0.0.1", show_default=True)
 @click.option("--port", default=5000, show_default=True, type=int)
-@click.option("--threads", default=8, show_default=True, type=int)
+@click.option(
+    "--workers",
+    type=click.IntRange(1, 64),
+    help="Worker processes (gunicorn when more than 1). Default: 1 on SQLite, cores + 1 on "
+    "PostgreSQL.",
+)
+@click.option(
+    "--threads",
+    default=DEFAULT_THREADS,
+    show_default=True,
+    type=click.IntRange(1, 256),
+    help="Threads per worker (requests in progress at once).",
+)
+@click.option(
+    "--connection-limit",
+    default=DEFAULT_CONNECTION_LIMIT,
+    show_default=True,
+    type=click.IntRange(1, 100_000),
+    help="Open connections per worker (idle keep-alive ones hold no thread).",
+)
 @with_appcontext
-def serve(host: str, port: int, threads: int) -> None:
-    """Serve avlab with the production WSGI server (waitress)."""
-    serve_app(current_app._get_current_object(), host, port, threads)  # type: ignore[attr-defined]
+def serve(host: str, port: int, workers: int | None, threads: int, connection_limit: int) -> None:
+    """Serve avlab with a production WSGI server (gunicorn gthread workers, or waitress)."""
+    app = current_app._get_current_object()  # type: ignore[attr-defined]
+    url = app.config["SQLALCHEMY_DATABASE_URI"]
+    options = ServeOptions(host, port, workers or default_workers(url), threads, connection_limit)
+    # Workers build their own app (and database pool) after the fork.
+    factory = (lambda: app) if options.workers == 1 else create_app
+    run_server(factory, options, log=click.echo)
 
 
-def serve_app(app: Flask, host: str, port: int, threads: int = 8) -> None:
-    """Run waitress on the app until interrupted."""
-    from waitress import serve as waitress_serve
-
+def serve_app(app: Flask, host: str, port: int, threads: int = DEFAULT_THREADS) -> None:
+    """Run waitress on the app in this process until interrupted."""
     click.echo(f"avlab serving on http://{host}:{port}/ (Ctrl+C stops)")
-    waitress_serve(
-        app,
-        host=host,
-        port=port,
-        threads=threads,
-        ident="avlab",
-        clear_untrusted_proxy_headers=True,
-    )
+    serve_waitress(app, ServeOptions(host, port, 1, threads, DEFAULT_CONNECTION_LIMIT))
 
 
 @main.command("demo")

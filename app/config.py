@@ -8,15 +8,34 @@ class Config:
 
     SECRET_KEY: str | None = None  # create_app fills it from SECRET_KEY or the instance folder
     SQLALCHEMY_DATABASE_URI: str | None = None  # None -> sqlite file in the instance folder
-    SQLALCHEMY_ENGINE_OPTIONS: dict = {"pool_pre_ping": True}
+    # hide_parameters: a failing statement is logged without its values (demographics, answers).
+    SQLALCHEMY_ENGINE_OPTIONS: dict = {"pool_pre_ping": True, "hide_parameters": True}
     MAX_CONTENT_LENGTH = 512 * 1024 * 1024  # media uploads; API bodies are checked separately
     MAX_ANSWER_BYTES = 64 * 1024
     SESSION_COOKIE_HTTPONLY = True
     SESSION_COOKIE_SAMESITE = "Lax"
     SESSION_COOKIE_SECURE = False  # set AVLAB_SECURE_COOKIES=1 behind HTTPS
     WTF_CSRF_TIME_LIMIT = None  # a participant may read the consent text for a long time
+    # One process: memory. Several workers: a storage they all see, e.g. redis://127.0.0.1:6379
+    # (AVLAB_RATELIMIT_STORAGE); if it cannot be reached, requests pass rather than fail.
     RATELIMIT_STORAGE_URI = "memory://"
+    RATELIMIT_SWALLOW_ERRORS = True
     RATELIMIT_HEADERS_ENABLED = True
+    RATELIMIT_LOGIN = "10 per minute"  # per account and client address
+    # Addresses (or networks) of the reverse proxy whose X-Forwarded-* headers are believed
+    # (AVLAB_TRUSTED_PROXIES, comma-separated); empty: nobody's.
+    TRUSTED_PROXIES = ""
+    # Who may frame participant pages (AVLAB_FRAME_ANCESTORS, a CSP source list such as
+    # "https://recruit.example.org"); empty: nobody. Console pages are never framed.
+    FRAME_ANCESTORS = ""
+    CONSOLE_IDLE_MINUTES = (
+        60  # a console session unused this long is over (AVLAB_CONSOLE_IDLE_MINUTES)
+    )
+    LOGIN_LOCK_AFTER = 5  # failed logins in a row before the account locks for a while
+    LOGIN_LOCK_SECONDS = 30  # first lock; doubles with each further failure, up to an hour
+    # Participants whose session began more than this many days ago are anonymised by
+    # `avlab retention` (AVLAB_RETENTION_DAYS); None: kept until deleted by hand.
+    RETENTION_DAYS: int | None = None
     RATELIMIT_JOIN = "30 per minute"  # open recruitment links: guessing and minting abuse
     RATELIMIT_TOKEN_PAGES = "120 per minute"
     # A started, unfinished session counts for list assignment for this long (psiTurk's cutoff).

@@ -32,6 +32,11 @@ def _token_limit() -> str:
     return current_app.config["RATELIMIT_TOKEN_PAGES"]
 
 
+def _page_token_key() -> str:
+    """Keep a participant page's budget per token: behind a proxy, addresses are shared."""
+    return "p:" + str((request.view_args or {}).get("token", ""))[:64]
+
+
 def _join_limit() -> str:
     return current_app.config["RATELIMIT_JOIN"]
 
@@ -53,7 +58,7 @@ def _no_store(response: Response) -> Response:
 
 
 @bp.get("/p/<token>")
-@limiter.limit(_token_limit)
+@limiter.limit(_token_limit, key_func=_page_token_key)
 def landing(token: str) -> Response:
     """Show the page the participant is at: consent, questions, the runner, or the end."""
     participant = _participant(token)
@@ -82,7 +87,7 @@ def landing(token: str) -> Response:
 
 
 @bp.post("/p/<token>/consent")
-@limiter.limit(_token_limit)
+@limiter.limit(_token_limit, key_func=_page_token_key)
 def consent(token: str) -> WerkzeugResponse:
     """Record the consent and go on to the questions."""
     participant = _participant(token)
@@ -91,7 +96,7 @@ def consent(token: str) -> WerkzeugResponse:
 
 
 @bp.post("/p/<token>/start")
-@limiter.limit(_token_limit)
+@limiter.limit(_token_limit, key_func=_page_token_key)
 def start(token: str) -> Response | WerkzeugResponse:
     """Store the demographic answers, draw and store the trial order, open the runner."""
     participant = _participant(token)
