@@ -42,6 +42,10 @@ def create_app(config: type[Config] | dict[str, Any] | None = None) -> Flask:
 ENVIRONMENT_SETTINGS: dict[str, tuple[str, Any]] = {
     "AVLAB_RATELIMIT_STORAGE": ("RATELIMIT_STORAGE_URI", str),
     "AVLAB_RATELIMITS": ("RATELIMIT_ENABLED", lambda v: v.lower() not in ("0", "off", "false")),
+    "AVLAB_RATELIMIT_PREFIX": ("RATELIMIT_KEY_PREFIX", str),
+    "AVLAB_RATELIMIT_JOIN": ("RATELIMIT_JOIN", str),
+    "AVLAB_RATELIMIT_TOKEN": ("RATELIMIT_TOKEN_PAGES", str),
+    "AVLAB_RATELIMIT_LOGIN": ("RATELIMIT_LOGIN", str),
     "AVLAB_TRUSTED_PROXIES": ("TRUSTED_PROXIES", str),
     "AVLAB_FRAME_ANCESTORS": ("FRAME_ANCESTORS", str),
     "AVLAB_CONSOLE_IDLE_MINUTES": ("CONSOLE_IDLE_MINUTES", int),

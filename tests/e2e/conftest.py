@@ -52,6 +52,8 @@ class LiveServer:
     database_url: str
     media_folder: Path
     tokens: list[str]
+    proc: Any = None  # the `avlab serve` process
+    log: Path | None = None  # its standard output and error
 
     def app(self) -> Any:
         """Return an app object on the server's database (for checks from the test)."""
@@ -68,9 +70,18 @@ class LiveServer:
 
 
 def serve_study(
-    template: dict[str, Any], tmp_path: Path, definition: Path, n: int
+    template: dict[str, Any],
+    tmp_path: Path,
+    definition: Path,
+    n: int,
+    *,
+    args: tuple[str, ...] = (),
+    env: dict[str, str] | None = None,
 ) -> Iterator[LiveServer]:
-    """Import a study with n participants on a fresh database, serve it, stop it after."""
+    """Import a study with n participants on a fresh database, serve it, stop it after.
+
+    ``args`` go to `avlab serve` (``--workers 3``...), ``env`` to its environment.
+    """
     from app.extensions import db
     from app.media import MediaStore
     from app.services.accounts import create_user
@@ -96,16 +107,18 @@ def serve_study(
         "AVLAB_INSTANCE_PATH": str(instance),
         "DATABASE_URL": database_url,
         "SECRET_KEY": "e2e-secret",
+        **(env or {}),
     }
     log = open(tmp_path / "server.log", "w")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "app", "serve", "--host", "127.0.0.1", "--port", str(port)],
+        [sys.executable, "-m", "app", "serve", "--host", "127.0.0.1", "--port", str(port), *args],
         env=env,
         stdout=log,
         stderr=log,
         cwd=ROOT,
     )
     server.url = f"http://127.0.0.1:{port}"
+    server.proc, server.log = proc, tmp_path / "server.log"
     deadline = time.monotonic() + 30
     while True:
         try:
