@@ -45,6 +45,16 @@ async function openStore(name) {
   }
 }
 
+/** Milliseconds a Retry-After header asks to wait (seconds or an HTTP date), or null. */
+export function retryAfterMs(response) {
+  const value = response.headers && response.headers.get ? response.headers.get("Retry-After") : null;
+  if (!value) return null;
+  const seconds = Number(value);
+  const ms = Number.isFinite(seconds) ? seconds * 1000 : Date.parse(value) - Date.now();
+  if (!Number.isFinite(ms)) return null;
+  return Math.min(Math.max(ms, RETRY_MIN_MS), RETRY_MAX_MS * 4);
+}
+
 export class Outbox {
   /**
    * @param {object} options
@@ -117,8 +127,11 @@ export class Outbox {
     while (this.entries.size) {
       const next = [...this.entries.values()].sort((a, b) => a.seq - b.seq)[0];
       const outcome = await this.sendOne(next);
-      if (outcome === "retry") {
-        this.flushSoon(this.delay * (0.75 + Math.random() * 0.5));
+      if (outcome === "retry" || typeof outcome === "number") {
+        // A server that says when to come back (503 or 429 with Retry-After) is believed,
+        // with jitter so that a crowd of browsers does not come back in the same instant.
+        const wait = typeof outcome === "number" ? outcome : this.delay;
+        this.flushSoon(wait * (0.75 + Math.random() * 0.5));
         this.delay = Math.min(this.delay * 2, RETRY_MAX_MS);
         return;
       }
@@ -138,7 +151,7 @@ export class Outbox {
     this.offline = false;
     if (response.status >= 500 || response.status === 429 || response.status === 408) {
       this.changed();
-      return "retry";
+      return retryAfterMs(response) ?? "retry";
     }
     let body = {};
     try { body = await response.json(); } catch (err) { body = {}; }
