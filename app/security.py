@@ -13,7 +13,9 @@ import ipaddress
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from flask import Flask, Response, request
+from urllib.parse import urlsplit
+
+from flask import Flask, Response, abort, request
 from werkzeug.middleware.proxy_fix import ProxyFix
 
 MIN_SECRET_KEY = 32
@@ -38,6 +40,17 @@ def register_headers(app: Flask) -> None:
     """Add the security headers to every response."""
     ancestors = app.config.get("FRAME_ANCESTORS") or ""
     hsts = bool(app.config.get("SESSION_COOKIE_SECURE"))
+
+    def _check_referrer() -> None:
+        # Flask-WTF reads the Referer's port on HTTPS; a malformed one must not become a 500.
+        if request.referrer:
+            try:
+                urlsplit(request.referrer).port
+            except ValueError:
+                abort(400, description="The Referer header is not a valid URL.")
+
+    # First of all before-request functions: the CSRF check is one of them.
+    app.before_request_funcs.setdefault(None, []).insert(0, _check_referrer)
 
     @app.after_request
     def _security_headers(response: Response) -> Response:

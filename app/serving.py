@@ -109,6 +109,9 @@ def _gunicorn(factory: Callable[[], Flask], options: ServeOptions) -> None:
         "access_log_format": '%(h)s "%(m)s %(U)s" %(s)s %(B)s %(M)sms',
         "errorlog": "-",
         "proc_name": "avlab",
+        # Forwarded headers are judged by the app (AVLAB_TRUSTED_PROXIES), not by gunicorn,
+        # which would otherwise believe X-Forwarded-Proto from any local address.
+        "forwarded_allow_ips": "",
         "preload_app": False,  # each worker builds its own app and database pool after fork
     }
 

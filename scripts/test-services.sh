@@ -11,6 +11,12 @@ missing=()
 [ -x /usr/bin/chromium ] || missing+=(chromium)
 [ -e /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] || missing+=(fonts-dejavu-core)
 command -v pg_ctlcluster >/dev/null 2>&1 || missing+=(postgresql)
+# The serving tests: nginx in front of the workers, Redis for their shared rate limits, Node for
+# the browser modules' unit tests, openssl for the proxy's self-signed certificate.
+[ -x /usr/sbin/nginx ] || missing+=(nginx-light)
+command -v redis-server >/dev/null 2>&1 || missing+=(redis-server)
+command -v node >/dev/null 2>&1 || missing+=(nodejs)
+command -v openssl >/dev/null 2>&1 || missing+=(openssl)
 if [ ${#missing[@]} -gt 0 ]; then
   echo "installing: ${missing[*]}"
   as_root apt-get update -qq
@@ -27,4 +33,9 @@ fi
 if ! psql -h "$PGHOST" -U postgres -lqt 2>/dev/null | cut -d'|' -f1 | grep -qw test; then
   createdb -h "$PGHOST" -U postgres test 2>/dev/null || as_root -u postgres createdb test
 fi
-echo "test services ready (chromium, PostgreSQL on $PGHOST:5432, database test)"
+if ! redis-cli -h 127.0.0.1 -p 6379 ping >/dev/null 2>&1; then
+  echo "starting redis-server"
+  redis-server --bind 127.0.0.1 --port 6379 --daemonize yes --save "" --appendonly no
+  for _ in $(seq 1 30); do redis-cli -h 127.0.0.1 -p 6379 ping >/dev/null 2>&1 && break; sleep 0.2; done
+fi
+echo "test services ready (chromium, PostgreSQL on $PGHOST:5432, database test, nginx, Redis on 6379)"
