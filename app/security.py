@@ -12,7 +12,6 @@ from __future__ import annotations
 import ipaddress
 from collections.abc import Callable, Iterable
 from typing import Any
-
 from urllib.parse import urlsplit
 
 from flask import Flask, Response, abort, request
@@ -45,7 +44,7 @@ def register_headers(app: Flask) -> None:
         # Flask-WTF reads the Referer's port on HTTPS; a malformed one must not become a 500.
         if request.referrer:
             try:
-                urlsplit(request.referrer).port
+                _ = urlsplit(request.referrer).port
             except ValueError:
                 abort(400, description="The Referer header is not a valid URL.")
 
