@@ -232,6 +232,77 @@ def analyze(
         click.echo(f"wrote {path}")
 
 
+@main.command("backup")
+@click.option(
+    "--out", required=True, type=click.Path(dir_okay=False, path_type=Path), help="Backup file."
+)
+@with_appcontext
+def backup_command(out: Path) -> None:
+    """Back up the database while the server runs (SQLite backup API, or pg_dump)."""
+    from app.backup import BackupError, backup
+
+    try:
+        click.echo(backup(current_app.config["SQLALCHEMY_DATABASE_URI"], out))
+    except BackupError as exc:
+        raise click.ClickException(str(exc)) from exc
+
+
+@main.command("restore")
+@click.argument("file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--yes", is_flag=True, help="Do not ask before replacing the database.")
+@with_appcontext
+def restore_command(file: Path, yes: bool) -> None:
+    """Replace the configured database with a backup (stop the server first)."""
+    from app.backup import BackupError, restore
+
+    url = current_app.config["SQLALCHEMY_DATABASE_URI"]
+    shown = db.engine.url.render_as_string(hide_password=True)
+    if not yes:
+        click.confirm(f"replace everything in {shown} with {file}?", abort=True)
+    db.engine.dispose()
+    try:
+        click.echo(restore(url, file))
+    except BackupError as exc:
+        raise click.ClickException(str(exc)) from exc
+
+
+@main.command("verify")
+@click.argument("slug")
+@with_appcontext
+def verify_command(slug: str) -> None:
+    """Check every stored answer of a study against its hash chain; exit 1 on a problem."""
+    from app.services.verification import verify_experiment
+
+    result = verify_experiment(db.session, _experiment(slug))
+    for problem in result.problems:
+        at = "" if problem.seq is None else f" seq {problem.seq}"
+        click.echo(f"{problem.participant}{at}: {problem.problem}")
+    summary = f"{result.answers} answers of {result.participants} participants checked"
+    if result.problems:
+        raise click.ClickException(f"{len(result.problems)} problem(s); {summary}")
+    click.echo(f"ok: {summary}, every chain intact")
+
+
+@main.command("retention")
+@click.option(
+    "--days",
+    type=click.IntRange(1),
+    help="Age limit in days (default: the RETENTION_DAYS setting, AVLAB_RETENTION_DAYS).",
+)
+@click.option("--delete", is_flag=True, help="Delete the participants instead of anonymising.")
+@click.option("--dry-run", is_flag=True, help="Only count who would be affected.")
+@with_appcontext
+def retention_command(days: int | None, delete: bool, dry_run: bool) -> None:
+    """Anonymise (or delete) participants whose session began more than N days ago."""
+    from app.services.retention import apply_retention
+
+    days = days or current_app.config.get("RETENTION_DAYS")
+    if not days:
+        raise click.UsageError("give --days N or set AVLAB_RETENTION_DAYS")
+    result = apply_retention(db.session, days, delete=delete, dry_run=dry_run)
+    click.echo(f"{result.action}: {result.matched} participant(s) older than {days} days")
+
+
 @main.command("serve")
 @click.option("--host", default="127.0.0.1", show_default=True)
 @click.option("--port", default=5000, show_default=True, type=int)

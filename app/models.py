@@ -179,6 +179,7 @@ class Participant(db.Model):
     # SHA-256 chained over the participant's answers in order (``app.integrity``): the head
     # tells a deleted last answer, each answer's ``chain`` an edited or deleted earlier one.
     answer_chain: Mapped[str | None] = mapped_column(sa.String(64))
+    anonymised_at: Mapped[datetime | None] = mapped_column(UTCDateTime)  # by `avlab retention`
 
     experiment: Mapped[Experiment] = relationship(back_populates="participants")
     presentations: Mapped[list[Presentation]] = relationship(

@@ -1,4 +1,5 @@
-"""serving: atomic counters for quota, numbers and starts; answer counters and hash chain
+"""serving: atomic counters for quota, numbers and starts; answer counters and hash chain;
+retention stamp
 
 Revision ID: 0004
 Revises: 0002
@@ -28,6 +29,7 @@ def upgrade():
         batch_op.add_column(sa.Column('answered', sa.Integer(), nullable=False, server_default='0'))
         batch_op.add_column(sa.Column('items', sa.Integer(), nullable=False, server_default='0'))
         batch_op.add_column(sa.Column('answer_chain', sa.String(length=64), nullable=True))
+        batch_op.add_column(sa.Column('anonymised_at', sa.DateTime(), nullable=True))
     with op.batch_alter_table('answer', schema=None) as batch_op:
         batch_op.add_column(sa.Column('chain', sa.String(length=64), nullable=True))
 
@@ -81,6 +83,7 @@ def downgrade():
     with op.batch_alter_table('answer', schema=None) as batch_op:
         batch_op.drop_column('chain')
     with op.batch_alter_table('participant', schema=None) as batch_op:
+        batch_op.drop_column('anonymised_at')
         batch_op.drop_column('answer_chain')
         batch_op.drop_column('items')
         batch_op.drop_column('answered')

@@ -1,0 +1,169 @@
+"""Hash chains and `avlab verify`, retention, backups and restores, on every backend."""
+
+from __future__ import annotations
+
+from datetime import timedelta
+from pathlib import Path
+
+import sqlalchemy as sa
+
+from app.extensions import db
+from app.models import Answer, AuditEntry, ClientEvent, Participant, Presentation, utcnow
+from tests.integration.test_cli import _run
+
+
+def _answered(participants, tutor, n: int) -> str:
+    token = participants.started(tutor)
+    for seq in range(n):
+        assert (
+            participants.answer(token, seq, "angry", playback={"onset_lag_ms": 3.25}).status_code
+            == 201
+        )
+    return token
+
+
+def _answer_id(token: str, seq: int) -> int:
+    return db.session.scalar(
+        sa.select(Answer.id)
+        .join(Presentation)
+        .join(Participant)
+        .where(Participant.token == token, Presentation.seq == seq)
+    )
+
+
+def _verify(app) -> tuple[int, str]:
+    db.session.expire_all()  # the command reads what is stored, not what this session holds
+    result = _run(app, "verify", "tutor")
+    return result.exit_code, result.output
+
+
+def test_verify_passes_on_untouched_answers(app, tutor, participants):
+    _answered(participants, tutor, 6)
+    _answered(participants, tutor, 3)
+    code, output = _verify(app)
+    assert code == 0, output
+    assert "ok: 9 answers of 2 participants checked" in output
+
+
+def test_verify_reports_an_edited_answer(app, tutor, participants):
+    token = _answered(participants, tutor, 6)
+    db.session.execute(
+        sa.update(Answer).where(Answer.id == _answer_id(token, 2)).values(response="happy")
+    )
+    db.session.commit()
+    code, output = _verify(app)
+    assert code == 1
+    assert "P0001 seq 2: edited" in output and "1 problem(s)" in output
+
+
+def test_verify_reports_a_deleted_answer_in_the_middle_and_at_the_end(app, tutor, participants):
+    token = _answered(participants, tutor, 6)
+    db.session.execute(sa.delete(Answer).where(Answer.id == _answer_id(token, 3)))
+    db.session.commit()
+    code, output = _verify(app)
+    assert code == 1
+    assert "P0001 seq 4: answer(s) before seq 4 are missing" in output
+    assert "6 answers were stored, 5 are there" in output
+    other = _answered(participants, tutor, 2)
+    db.session.execute(sa.delete(Answer).where(Answer.id == _answer_id(other, 1)))
+    db.session.commit()
+    _, output = _verify(app)
+    assert "P0002: the last answer was edited or deleted" in output
+
+
+def test_a_replayed_answer_keeps_the_chain(app, tutor, participants):
+    token = _answered(participants, tutor, 2)
+    again = participants.answer(token, 1, "angry")  # the same key: a retry
+    assert again.status_code == 200 and again.get_json()["duplicate"] is True
+    assert participants.answer(token, 2, "sad").status_code == 201
+    assert _verify(app)[0] == 0
+
+
+# --- retention -----------------------------------------------------------------------------
+
+
+def _age(token: str, days: int) -> None:
+    db.session.execute(
+        sa.update(Participant)
+        .where(Participant.token == token)
+        .values(
+            started_at=utcnow() - timedelta(days=days), created_at=utcnow() - timedelta(days=days)
+        )
+    )
+    db.session.commit()
+
+
+def test_retention_anonymises_old_participants_and_keeps_their_answers(app, tutor, participants):
+    old = _answered(participants, tutor, 3)
+    recent = _answered(participants, tutor, 2)
+    _age(old, 40)
+    dry = _run(app, "retention", "--days", "30", "--dry-run")
+    assert "would anonymise: 1 participant(s)" in dry.output
+    done = _run(app, "retention", "--days", "30")
+    assert done.exit_code == 0 and "anonymised: 1 participant(s)" in done.output
+    db.session.expire_all()
+    people = {p.public_id: p for p in db.session.scalars(sa.select(Participant))}
+    assert people["P0001"].demographics is None and people["P0001"].user_agent is None
+    assert people["P0001"].token != old  # the old link opens nothing now
+    assert people["P0002"].token == recent and people["P0002"].demographics
+    assert db.session.scalar(sa.select(sa.func.count()).select_from(Answer)) == 5
+    assert app.test_client().get(f"/p/{old}").status_code == 404
+    assert _verify(app)[0] == 0
+    again = _run(app, "retention", "--days", "30")
+    assert "anonymised: 0 participant(s)" in again.output
+    actions = db.session.scalars(sa.select(AuditEntry.action)).all()
+    assert actions.count("retention_anonymise") == 2
+
+
+def test_retention_can_delete_old_participants(app, tutor, participants, client):
+    old = _answered(participants, tutor, 3)
+    client.post("/api/events", json={"kind": "offline"}, headers={"X-Avlab-Token": old})
+    _answered(participants, tutor, 2)
+    _age(old, 400)
+    app.config["RETENTION_DAYS"] = 365
+    done = _run(app, "retention", "--delete")
+    assert done.exit_code == 0 and "deleted: 1 participant(s) older than 365 days" in done.output
+    db.session.expire_all()
+    assert db.session.scalar(sa.select(sa.func.count()).select_from(Answer)) == 2
+    assert db.session.scalar(sa.select(sa.func.count()).select_from(ClientEvent)) == 0
+    assert [p.public_id for p in db.session.scalars(sa.select(Participant))] == ["P0002"]
+
+
+# --- backups -------------------------------------------------------------------------------
+
+
+def _stored(app) -> list[tuple]:
+    db.session.expire_all()
+    return db.session.execute(
+        sa.select(Answer.idempotency_key, Answer.response, Answer.chain).order_by(Answer.id)
+    ).all()
+
+
+def test_backup_and_restore_give_back_exactly_what_was_stored(
+    app, tutor, participants, tmp_path: Path
+):
+    _answered(participants, tutor, 5)
+    before = _stored(app)
+    out = tmp_path / "backups" / "avlab.backup"
+    made = _run(app, "backup", "--out", str(out))
+    assert made.exit_code == 0, made.output
+    assert out.stat().st_size > 0
+    # Things change after the backup: an answer more, one edited.
+    token = db.session.scalar(sa.select(Participant.token))
+    participants.answer(token, 5, "sad")
+    db.session.execute(sa.update(Answer).values(response="tampered"))
+    db.session.commit()
+    db.session.expire_all()
+    done = _run(app, "restore", str(out), "--yes")
+    assert done.exit_code == 0, done.output
+    db.engine.dispose()
+    assert _stored(app) == before
+    assert _verify(app)[0] == 0
+
+
+def test_restore_refuses_a_file_that_is_not_a_backup(app, tmp_path: Path):
+    junk = tmp_path / "junk.backup"
+    junk.write_bytes(b"not a database at all" * 100)
+    done = _run(app, "restore", str(junk), "--yes")
+    assert done.exit_code == 1
+    assert "not an SQLite backup" in done.output or "pg_restore failed" in done.output
