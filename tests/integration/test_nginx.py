@@ -10,8 +10,6 @@ import gzip
 import http.client
 import re
 import ssl
-import subprocess
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,10 +18,10 @@ from typing import Any
 import pytest
 import sqlalchemy as sa
 
-from tests.conftest import ROOT, _csrf_of
-from tests.e2e.conftest import LiveServer, free_port, serve_study
+from bench.proxy import start_nginx
+from tests.conftest import _csrf_of
+from tests.e2e.conftest import LiveServer, serve_study
 
-NGINX = Path("/usr/sbin/nginx")
 pytestmark = pytest.mark.slow
 
 
@@ -50,29 +48,8 @@ class Proxy:
             conn.close()
 
 
-def render_site(app_port: int, tls_port: int, http_port: int, folder: Path, media: Path) -> str:
-    """Return deploy/nginx.conf with this test's ports, certificate and media root."""
-    site = (ROOT / "deploy" / "nginx.conf").read_text()
-    replacements = {
-        "server 127.0.0.1:8000;": f"server 127.0.0.1:{app_port};",
-        "listen 443 ssl http2;": f"listen 127.0.0.1:{tls_port} ssl http2;",
-        "listen [::]:443 ssl http2;": "",
-        "listen 80;": f"listen 127.0.0.1:{http_port};",
-        "listen [::]:80;": "",
-        "/etc/ssl/avlab/fullchain.pem": str(folder / "cert.pem"),
-        "/etc/ssl/avlab/privkey.pem": str(folder / "key.pem"),
-        "root /srv/avlab/instance/media;": f"root {media};",
-        "server_name avlab.example.org;": "server_name localhost;",
-    }
-    for old, new in replacements.items():
-        assert old in site, f"deploy/nginx.conf no longer has {old!r}"
-        site = site.replace(old, new)
-    return site
-
-
 @pytest.fixture
 def proxy(sqlite_template: dict[str, Any], tmp_path: Path, tutor_dir: Path) -> Iterator[Proxy]:
-    assert NGINX.exists(), "nginx is missing: scripts/test-services.sh installs it"
     run = serve_study(
         sqlite_template,
         tmp_path,
@@ -82,75 +59,12 @@ def proxy(sqlite_template: dict[str, Any], tmp_path: Path, tutor_dir: Path) -> I
         env={"AVLAB_TRUSTED_PROXIES": "127.0.0.1", "AVLAB_SECURE_COOKIES": "1"},
     )
     server = next(run)
-    folder = tmp_path / "nginx"
-    folder.mkdir()
-    subprocess.run(
-        [
-            "openssl",
-            "req",
-            "-x509",
-            "-newkey",
-            "rsa:2048",
-            "-nodes",
-            "-days",
-            "1",
-            "-subj",
-            "/CN=localhost",
-            "-keyout",
-            str(folder / "key.pem"),
-            "-out",
-            str(folder / "cert.pem"),
-        ],
-        check=True,
-        capture_output=True,
-    )
     app_port = int(server.url.rsplit(":", 1)[1])
-    tls_port, http_port = free_port(), free_port()
-    (folder / "site.conf").write_text(
-        render_site(app_port, tls_port, http_port, folder, server.media_folder)
-    )
-    temp = {name: folder / name for name in ("body", "proxy", "fastcgi", "uwsgi", "scgi")}
-    (folder / "nginx.conf").write_text(
-        f"""user root;
-worker_processes 1;
-pid {folder / "nginx.pid"};
-error_log {folder / "error.log"} warn;
-events {{ worker_connections 1024; }}
-http {{
-    access_log {folder / "access.log"};
-    client_body_temp_path {temp["body"]};
-    proxy_temp_path {temp["proxy"]};
-    fastcgi_temp_path {temp["fastcgi"]};
-    uwsgi_temp_path {temp["uwsgi"]};
-    scgi_temp_path {temp["scgi"]};
-    include {folder / "site.conf"};
-}}
-"""
-    )
-    check = subprocess.run(
-        [str(NGINX), "-t", "-c", str(folder / "nginx.conf"), "-p", str(folder)],
-        capture_output=True,
-        text=True,
-    )
-    assert check.returncode == 0, check.stderr
-    nginx = subprocess.Popen(
-        [str(NGINX), "-c", str(folder / "nginx.conf"), "-p", str(folder), "-g", "daemon off;"]
-    )
-    proxy = Proxy(tls_port, http_port, server)
-    deadline = time.monotonic() + 20
-    while True:
-        try:
-            if proxy.request("GET", "/healthz")[0] == 200:
-                break
-        except OSError:
-            if nginx.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError((folder / "error.log").read_text()) from None
-            time.sleep(0.2)
+    nginx = start_nginx(app_port, tmp_path / "nginx", server.media_folder)
     try:
-        yield proxy
+        yield Proxy(nginx.tls_port, nginx.http_port, server)
     finally:
-        nginx.terminate()
-        nginx.wait(timeout=10)
+        nginx.stop()
         run.close()
 
 
