@@ -14,6 +14,7 @@ from __future__ import annotations
 import http.client
 import json
 import random
+import ssl
 import threading
 import time
 import urllib.parse
@@ -51,7 +52,9 @@ class Client:
 
     def __init__(self, base_url: str, token: str, ledger: Ledger) -> None:
         parts = urllib.parse.urlsplit(base_url)
-        self.host, self.port = parts.hostname or "127.0.0.1", parts.port or 80
+        self.tls = parts.scheme == "https"
+        self.host = parts.hostname or "127.0.0.1"
+        self.port = parts.port or (443 if self.tls else 80)
         self.token = token
         self.ledger = ledger
         self.conn: http.client.HTTPConnection | None = None
@@ -67,7 +70,15 @@ class Client:
     ) -> tuple[int, dict[str, str], Any]:
         """Send one request; raise OSError (or http.client errors) on a dropped connection."""
         if self.conn is None:
-            self.conn = http.client.HTTPConnection(self.host, self.port, timeout=30)
+            if self.tls:  # the benchmark's proxy has a self-signed certificate
+                context = ssl.create_default_context()
+                context.check_hostname = False
+                context.verify_mode = ssl.CERT_NONE
+                self.conn = http.client.HTTPSConnection(
+                    self.host, self.port, timeout=30, context=context
+                )
+            else:
+                self.conn = http.client.HTTPConnection(self.host, self.port, timeout=30)
         headers = {TOKEN_HEADER: self.token}
         data = None
         if body is not None:

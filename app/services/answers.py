@@ -19,6 +19,7 @@ from app.models import Answer, ClientEvent, Participant, Presentation, utcnow
 from app.services.definitions import definition_of
 from app.services.participants import progress
 
+INSERT_ANSWER = sa.insert(Answer).returning(Answer.id)  # built once, at import
 KEY_PATTERN = re.compile(r"^[A-Za-z0-9_-]{8,64}$")
 MAX_RT_MS = 24 * 3600 * 1000
 EVENT_KINDS = (
@@ -97,8 +98,8 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
     Answers are stored strictly in plan order, so the participant's ``answered`` counter is the
     one seq that may be answered next. The request that moves it (a conditional UPDATE, which
     the database serialises per participant) is the one that stores the answer; a racing
-    duplicate finds it moved and answers as a replay. A fresh answer costs four statements:
-    the presentation, the experiment (for its definition), the UPDATE and the INSERT.
+    duplicate finds it moved and answers as a replay. A fresh answer costs three statements
+    after the participant's lookup: the presentation, the UPDATE and the INSERT.
     """
     if not isinstance(payload, dict):
         raise ApiError(400, "bad_request", "the body must be a JSON object")
@@ -136,17 +137,17 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
     )
     if presentation is None:
         raise ApiError(404, "no_such_trial", f"this session has no trial number {seq}")
-    answer = _build_answer(participant, presentation, payload, key)
-    answer.chain = link(participant.answer_chain, _chained_fields(answer, presentation))
+    values = _answer_values(participant, presentation, payload, key)
+    values["chain"] = link(participant.answer_chain, _chained_fields(values, presentation))
     total = participant.items
     completed = seq + 1 >= total
-    now = answer.received_at
+    now = values["received_at"]
     moved = session.execute(
         sa.update(Participant)
         .where(Participant.id == participant.id, Participant.answered == seq)
         .values(
             answered=seq + 1,
-            answer_chain=answer.chain,
+            answer_chain=values["chain"],
             last_seen_at=now,
             **({"status": "completed", "completed_at": now} if completed else {}),
         )
@@ -155,13 +156,12 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
     if moved != 1:
         session.rollback()
         return _after_race(session, participant, key, seq)
-    session.add(answer)
     try:
-        session.flush()
+        # A Core INSERT: no ORM unit of work for a row this request never reads again.
+        answer_id = session.execute(INSERT_ANSWER, values).scalar_one()
     except IntegrityError:
         session.rollback()
         return _after_race(session, participant, key, seq)
-    answer_id = answer.id
     session.commit()
     return Recorded(answer_id, seq, True, completed, seq + 1, total)
 
@@ -180,9 +180,9 @@ def _already_answered(seq: int) -> ApiError:
     )
 
 
-def _chained_fields(answer: Answer, presentation: Presentation) -> dict[str, Any]:
+def _chained_fields(values: dict[str, Any], presentation: Presentation) -> dict[str, Any]:
     """Return what the hash chain covers of an answer (``app.integrity.CHAINED_FIELDS``)."""
-    row = {name: getattr(answer, name, None) for name in CHAINED_FIELDS}
+    row = {name: values.get(name) for name in CHAINED_FIELDS}
     row.update(seq=presentation.seq, block=presentation.block, trial=presentation.trial)
     return row
 
@@ -205,9 +205,10 @@ def _replay(participant: Participant, answer: Answer) -> Recorded:
     )
 
 
-def _build_answer(
+def _answer_values(
     participant: Participant, presentation: Presentation, payload: dict[str, Any], key: str
-) -> Answer:
+) -> dict[str, Any]:
+    """Validate an answer against its trial; return the answer row's column values."""
     definition = definition_of(participant.experiment)
     block = definition.block(presentation.block)
     trial = definition.trial(presentation.block, presentation.trial)
@@ -238,23 +239,23 @@ def _build_answer(
     media_error = playback.get("media_error")
     if media_error is not None and not isinstance(media_error, str):
         raise ApiError(422, "invalid_answer", "playback.media_error must be text")
-    return Answer(
-        presentation_id=presentation.id,
-        idempotency_key=key,
-        response=response,
-        rt_ms=_number(payload, "rt_ms", low=0, high=MAX_RT_MS),
-        replays=_number(payload, "replays", low=0, high=max_replays, integer=True, default=0),
-        timed_out=timed_out,
-        presented_at=presented_at + offset if presented_at else None,
-        answered_at=answered_at + offset if answered_at else received,
-        received_at=received,
-        onset_lag_ms=_number(playback, "onset_lag_ms", low=-1e5, high=MAX_RT_MS),
-        played_to_end=_flag(playback, "played_to_end"),
-        stalls=_number(playback, "stalls", low=0, high=10**6, integer=True),
-        autoplay_blocked=_flag(playback, "autoplay_blocked"),
-        media_error=media_error[:256] if media_error else None,
-        playback=_bounded_log(playback),
-    )
+    return {
+        "presentation_id": presentation.id,
+        "idempotency_key": key,
+        "response": response,
+        "rt_ms": _number(payload, "rt_ms", low=0, high=MAX_RT_MS),
+        "replays": _number(payload, "replays", low=0, high=max_replays, integer=True, default=0),
+        "timed_out": timed_out,
+        "presented_at": presented_at + offset if presented_at else None,
+        "answered_at": answered_at + offset if answered_at else received,
+        "received_at": received,
+        "onset_lag_ms": _number(playback, "onset_lag_ms", low=-1e5, high=MAX_RT_MS),
+        "played_to_end": _flag(playback, "played_to_end"),
+        "stalls": _number(playback, "stalls", low=0, high=10**6, integer=True),
+        "autoplay_blocked": _flag(playback, "autoplay_blocked"),
+        "media_error": media_error[:256] if media_error else None,
+        "playback": _bounded_log(playback),
+    }
 
 
 def _clock_offset(payload: dict[str, Any], received: datetime) -> timedelta:

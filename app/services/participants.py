@@ -144,7 +144,12 @@ def by_token(session: Session, token: str) -> Participant | None:
     """Return the participant whose personal token this is, or None."""
     if not token or len(token) > 64:
         return None
-    return session.scalar(sa.select(Participant).where(Participant.token == token))
+    # Every caller needs the experiment's definition next: one statement for both.
+    return session.scalar(
+        sa.select(Participant)
+        .where(Participant.token == token)
+        .options(sa.orm.joinedload(Participant.experiment))
+    )
 
 
 def give_consent(session: Session, participant: Participant) -> None:

@@ -1,0 +1,363 @@
+"""Load benchmark: simulated participants through the real API, one worker vs nginx + workers.
+
+For each backend (SQLite always; PostgreSQL with --pg URL or $TEST_DATABASE_URL) and each
+setup (`avlab serve` with one waitress process; Debian's nginx with TLS in front of
+`avlab serve --workers N`), clients answer the tutor study's items for a few seconds at
+16, 64 and 256 concurrent clients, with short pauses and 5 % of the answers sent a second
+time. It prints answers/s, p50/p99 of an answer, the same server's /healthz rate at 16
+clients and the ratio of the two, then checks the database: every acknowledged answer
+stored, none twice. ``--crowd N`` adds N participants answering every ~2 s.
+
+    .venv/bin/python bench/bench_load.py                 # about two minutes on SQLite
+    .venv/bin/python bench/bench_load.py --pg postgresql://postgres@127.0.0.1:5432/test
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import queue
+import random
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import urllib.request
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import sqlalchemy as sa
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from bench.participants import Client, Ledger, percentile  # noqa: E402
+from bench.proxy import free_port, start_nginx  # noqa: E402
+
+DEMOGRAPHICS = {"age": "30", "gender": "female", "native_language": "svenska"}
+
+
+@dataclass
+class Study:
+    """A database with the tutor study and a pool of started participants."""
+
+    url: str
+    media: Path
+    tokens: queue.Queue
+
+
+def _prepare(url: str, folder: Path, participants: int) -> Study:
+    from app import create_app
+    from app.cli import upgrade_database
+    from app.definition import load_definition
+    from app.demo import make_placeholder_media, with_placeholder_media
+    from app.extensions import db
+    from app.media import MediaStore
+    from app.services import participants as svc
+    from app.services.accounts import create_user
+    from app.services.experiments import import_experiment
+
+    study = folder / "study"
+    study.mkdir(parents=True)
+    text = with_placeholder_media((ROOT / "examples/tutor/experiment.yaml").read_text())
+    (study / "experiment.yaml").write_text(text)
+    make_placeholder_media(load_definition(text), study, context_seconds=0.2, target_seconds=0.4)
+    media = folder / "media"
+    app = create_app({"SQLALCHEMY_DATABASE_URI": url, "MEDIA_FOLDER": str(media), "TESTING": True})
+    tokens: queue.Queue = queue.Queue()
+    with app.app_context():
+        upgrade_database()
+        owner = create_user(db.session, "bench", "bench-password")
+        experiment = import_experiment(
+            db.session, study / "experiment.yaml", owner=owner, store=MediaStore(media)
+        ).experiment
+        for p in svc.create_participants(db.session, experiment, participants):
+            svc.give_consent(db.session, p)
+            svc.start(db.session, p, DEMOGRAPHICS)
+            tokens.put(p.token)
+        db.session.remove()
+        db.engine.dispose()
+    return Study(url, media, tokens)
+
+
+@contextmanager
+def serving(study: Study, folder: Path, workers: int) -> Iterator[str]:
+    """Serve the study: one waitress process, or gunicorn workers behind nginx (TLS)."""
+    port = free_port()
+    env = {
+        **os.environ,
+        "DATABASE_URL": study.url,
+        "SECRET_KEY": "bench-" + "x" * 40,
+        "AVLAB_INSTANCE_PATH": str(folder / "instance"),
+        "AVLAB_RATELIMITS": "off",
+        "AVLAB_TRUSTED_PROXIES": "127.0.0.1",
+    }
+    folder.mkdir(parents=True, exist_ok=True)
+    log = open(folder / f"server-{workers}.log", "w")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app", "serve", "--port", str(port), "--workers", str(workers)],
+        env=env,
+        stdout=log,
+        stderr=log,
+        cwd=ROOT,
+    )
+    nginx = None
+    try:
+        _wait(f"http://127.0.0.1:{port}/healthz", proc)
+        if workers == 1:
+            yield f"http://127.0.0.1:{port}"
+        else:
+            nginx = start_nginx(port, folder / f"nginx-{workers}", study.media)
+            yield f"https://127.0.0.1:{nginx.tls_port}"
+    finally:
+        if nginx is not None:
+            nginx.stop()
+        proc.terminate()
+        proc.wait(timeout=20)
+        log.close()
+
+
+def _wait(url: str, proc: subprocess.Popen) -> None:
+    deadline = time.monotonic() + 30
+    while True:
+        try:
+            with urllib.request.urlopen(url, timeout=1) as r:
+                if r.status == 200:
+                    return
+        except OSError:
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError("the server did not start") from None
+            time.sleep(0.2)
+
+
+@dataclass
+class Stage:
+    """What one stage measured."""
+
+    clients: int
+    seconds: float
+    answers: int
+    p50: float
+    p99: float
+    errors: int
+
+    @property
+    def rate(self) -> float:
+        """Answers stored per second."""
+        return self.answers / self.seconds
+
+
+def answer_stage(
+    base: str,
+    study: Study,
+    clients: int,
+    seconds: float,
+    pause: tuple[float, float],
+    ledger: Ledger,
+) -> Stage:
+    """Run ``clients`` participants for ``seconds``; each takes a new session when done.
+
+    The first session of each client is loaded before the clock starts: a stage measures
+    answering, not a crowd of page loads at its first instant.
+    """
+    counts = [0] * clients
+    latencies: list[list[float]] = [[] for _ in range(clients)]
+    clock: dict[str, float] = {}
+
+    def go() -> None:  # runs once every client is ready, before any is released
+        clock["start"] = time.monotonic()
+        clock["stop"] = clock["start"] + seconds
+
+    ready = threading.Barrier(clients + 1, action=go)
+
+    def next_session(ledger_: Ledger) -> tuple[Client, str, dict] | None:
+        while True:
+            try:
+                token = study.tokens.get_nowait()
+            except queue.Empty:
+                return None
+            client = Client(base, token, ledger_)
+            status, _, doc = client.request("GET", "/api/session")
+            if status == 200:
+                return client, token, doc
+            client.close()
+
+    def participant(i: int) -> None:
+        own = Ledger()
+        current = next_session(Ledger())
+        ready.wait()
+        try:
+            while current is not None:
+                client, token, doc = current
+                client.ledger = own
+                for item in doc["items"]:
+                    if item["answered"]:
+                        continue
+                    if time.monotonic() >= clock["stop"]:
+                        client.close()
+                        study.tokens.put(token)  # unfinished: a later stage goes on with it
+                        return
+                    time.sleep(random.uniform(*pause))
+                    body = {
+                        "idempotency_key": f"bench-{token[:12]}-{item['seq']:04d}",
+                        "seq": item["seq"],
+                        "response": _response(doc, item),
+                        "rt_ms": 800.0,
+                        "playback": {"onset_lag_ms": 12.5, "played_to_end": True},
+                    }
+                    status, _ = client.send_until_stored(body, clock["stop"] + 30)
+                    if status == 201:
+                        counts[i] += 1
+                    if random.random() < 0.05:  # a retry whose first reply was lost
+                        client.send_until_stored(body, clock["stop"] + 30)
+                client.close()
+                current = next_session(own)
+        finally:
+            latencies[i].extend(own.latencies_ms)
+            with ledger.lock:
+                ledger.acknowledged |= own.acknowledged
+                ledger.errors += own.errors
+                for s, n in own.statuses.items():
+                    ledger.statuses[s] = ledger.statuses.get(s, 0) + n
+
+    threads = [threading.Thread(target=participant, args=(i,)) for i in range(clients)]
+    for t in threads:
+        t.start()
+    ready.wait()
+    for t in threads:
+        t.join()
+    elapsed = time.monotonic() - clock["start"]
+    flat = [ms for part in latencies for ms in part]
+    errors = sum(n for s, n in ledger.statuses.items() if s >= 500)
+    return Stage(clients, elapsed, sum(counts), percentile(flat, 50), percentile(flat, 99), errors)
+
+
+def _response(doc: dict, item: dict) -> object:
+    from bench.participants import _response_for
+
+    return _response_for(doc, item)
+
+
+def healthz_rate(base: str, clients: int, seconds: float) -> float:
+    """Return /healthz requests per second over keep-alive connections."""
+    stop = time.monotonic() + seconds
+    counts = [0] * clients
+
+    def run(i: int) -> None:
+        client = Client(base, "", Ledger())
+        while time.monotonic() < stop:
+            if client.request("GET", "/healthz")[0] == 200:
+                counts[i] += 1
+        client.close()
+
+    started = time.monotonic()
+    threads = [threading.Thread(target=run, args=(i,)) for i in range(clients)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return sum(counts) / (time.monotonic() - started)
+
+
+def check_database(url: str, ledger: Ledger) -> str:
+    """Return 'ok' when every acknowledged answer is stored once, else what is wrong."""
+    engine = sa.create_engine(url)
+    with engine.connect() as conn:
+        keys = list(conn.execute(sa.text("SELECT idempotency_key FROM answer")).scalars())
+    engine.dispose()
+    missing = len(ledger.acknowledged - set(keys))
+    duplicated = len(keys) - len(set(keys))
+    return "ok" if not missing and not duplicated else f"{missing} lost, {duplicated} duplicated"
+
+
+def _pg_url(base: str, schema: str) -> str:
+    from app import _normalise_db_url
+
+    engine = sa.create_engine(_normalise_db_url(base))
+    with engine.begin() as conn:
+        conn.execute(sa.text(f"DROP SCHEMA IF EXISTS {schema} CASCADE"))
+        conn.execute(sa.text(f"CREATE SCHEMA {schema}"))
+    engine.dispose()
+    joiner = "&" if "?" in base else "?"
+    return f"{_normalise_db_url(base)}{joiner}options=-csearch_path%3D{schema}"
+
+
+def main() -> None:
+    """Run the benchmark and print its table."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--pg", default=os.environ.get("TEST_DATABASE_URL"))
+    parser.add_argument("--sqlite-only", action="store_true")
+    parser.add_argument("--clients", default="16,64,256")
+    parser.add_argument("--seconds", type=float, default=5.0)
+    parser.add_argument("--workers", type=int, default=(os.cpu_count() or 1) + 1)
+    parser.add_argument("--participants", type=int, default=300)
+    parser.add_argument("--pause-ms", type=float, default=20.0, help="mean pause between answers")
+    parser.add_argument("--crowd", type=int, default=0, help="also N participants every ~2 s")
+    args = parser.parse_args()
+    clients = [int(c) for c in args.clients.split(",")]
+    pause = (0.0, 2 * args.pause_ms / 1000)
+    backends = [("sqlite", None)]
+    if args.pg and not args.sqlite_only:
+        backends.append(("postgresql", args.pg))
+    print(
+        f"machine: {os.cpu_count()} cores; {args.seconds:g} s per stage; pauses 0-"
+        f"{2 * args.pause_ms:g} ms; 5 % of answers resent"
+    )
+    print(
+        f"{'backend':<11}{'setup':<20}{'clients':>8}{'answers/s':>11}{'p50 ms':>9}"
+        f"{'p99 ms':>9}{'5xx':>6}{'healthz/s':>11}{'ratio':>7}"
+    )
+    folder = Path(tempfile.mkdtemp(prefix="avlab-bench-"))
+    try:
+        for backend, base in backends:
+            work = folder / backend
+            url = (
+                f"sqlite:///{work / 'bench.sqlite3'}"
+                if base is None
+                else _pg_url(base, f"avlab_bench_{os.getpid()}")
+            )
+            work.mkdir(parents=True)
+            study = _prepare(url, work, args.participants)
+            for workers in (1, args.workers):
+                setup = "1 worker" if workers == 1 else f"nginx+{workers} workers"
+                ledger = Ledger()
+                with serving(study, work / f"serve-{workers}", workers) as base_url:
+                    health = healthz_rate(base_url, 16, min(args.seconds, 4))
+                    for n in clients:
+                        stage = answer_stage(base_url, study, n, args.seconds, pause, ledger)
+                        ratio = stage.rate / health if n == clients[0] else float("nan")
+                        print(
+                            f"{backend:<11}{setup:<20}{n:>8}{stage.rate:>11.0f}"
+                            f"{stage.p50:>9.1f}{stage.p99:>9.1f}{stage.errors:>6}"
+                            f"{health:>11.0f}{ratio:>7.2f}",
+                            flush=True,
+                        )
+                    if args.crowd:
+                        crowd = answer_stage(
+                            base_url,
+                            study,
+                            args.crowd,
+                            max(args.seconds, 20),
+                            (1.5, 2.5),
+                            ledger,
+                        )
+                        print(
+                            f"{backend:<11}{setup:<20}{args.crowd:>8}{crowd.rate:>11.0f}"
+                            f"{crowd.p50:>9.1f}{crowd.p99:>9.1f}{crowd.errors:>6}"
+                            f"{'(crowd, ~2 s pauses)':>18}",
+                            flush=True,
+                        )
+                print(f"{backend:<11}{setup:<20}database check: {check_database(url, ledger)}")
+    finally:
+        if os.environ.get("AVLAB_BENCH_KEEP"):
+            print(f"kept {folder}")
+        else:
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
