@@ -11,8 +11,8 @@ from typing import Any
 from flask import Flask
 
 from app.config import Config
-
-ROOT = Path(__file__).resolve().parent.parent
+from app.paths import CHECKOUT as ROOT
+from app.paths import MIGRATIONS, STATIC, in_checkout
 
 
 def create_app(config: type[Config] | dict[str, Any] | None = None) -> Flask:
@@ -23,9 +23,12 @@ def create_app(config: type[Config] | dict[str, Any] | None = None) -> Flask:
     """
     app = Flask(
         __name__,
-        static_folder=str(ROOT / "static"),
+        static_folder=str(STATIC),
         static_url_path="/static",
-        instance_path=os.environ.get("AVLAB_INSTANCE_PATH") or str(ROOT / "instance"),
+        # A checkout keeps its instance beside the code; an installed package uses Flask's
+        # default, <prefix>/var/app-instance (set AVLAB_INSTANCE_PATH in production).
+        instance_path=os.environ.get("AVLAB_INSTANCE_PATH")
+        or (str(ROOT / "instance") if in_checkout() else None),
         instance_relative_config=True,
     )
     configure_settings(app, config)
@@ -133,7 +136,7 @@ def register_extensions(app: Flask) -> None:
 
     register_sqlite_pragmas()
     db.init_app(app)
-    migrate.init_app(app, db, directory=str(ROOT / "migrations"), render_as_batch=True)
+    migrate.init_app(app, db, directory=str(MIGRATIONS), render_as_batch=True)
     csrf.init_app(app)
     limiter.init_app(app)
     login_manager.init_app(app)

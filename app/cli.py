@@ -16,11 +16,12 @@ import sqlalchemy as sa
 from flask import Flask, current_app
 from flask.cli import FlaskGroup, with_appcontext
 
-from app import ROOT, create_app
+from app import create_app
 from app.definition import DefinitionError
 from app.extensions import db
 from app.media import MediaStore
 from app.models import Experiment, User
+from app.paths import EXAMPLES, MIGRATIONS
 from app.serving import (
     DEFAULT_CONNECTION_LIMIT,
     DEFAULT_THREADS,
@@ -30,7 +31,7 @@ from app.serving import (
 )
 from app.serving import serve as run_server
 
-DEMO_DEFINITION = ROOT / "examples" / "tutor" / "experiment.yaml"
+DEMO_DEFINITION = EXAMPLES / "tutor" / "experiment.yaml"
 
 
 def _create_app() -> Flask:
@@ -65,7 +66,7 @@ def upgrade_database() -> None:
     """Apply every Alembic migration to the configured database."""
     from flask_migrate import upgrade
 
-    upgrade(directory=str(ROOT / "migrations"))
+    upgrade(directory=str(MIGRATIONS))
 
 
 @main.command("init-db")
