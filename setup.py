@@ -27,8 +27,17 @@ def mapped_packages() -> dict[str, str]:
 
 MAPPING = mapped_packages()
 # Data beside the code: templates and translations (folders, not packages), model files.
-DATA = ["*.json", "*.yaml", "*.txt", "*.npz", "models/*", "templates/*.html",
-        "templates/*/*.html", "templates/*/*/*.html", "translations/*.json"]
+DATA = [
+    "*.json",
+    "*.yaml",
+    "*.txt",
+    "*.npz",
+    "models/*",
+    "templates/*.html",
+    "templates/*/*.html",
+    "templates/*/*/*.html",
+    "translations/*.json",
+]
 
 setup(
     packages=[
