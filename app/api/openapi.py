@@ -25,7 +25,9 @@ def openapi_document() -> dict[str, Any]:
             "title": "avlab participant API",
             "version": "1",
             "description": "What the participant runner talks to. Every error is "
-            "`{error, message}`; nothing is changed by a refused request.",
+            "`{error, message}`; nothing is changed by a refused request. A 503 "
+            "(`unavailable`, with Retry-After) means the database could not be reached: "
+            "send the same request again, an answer is stored once.",
         },
         "paths": {
             "/api/session": {
@@ -42,7 +44,7 @@ def openapi_document() -> dict[str, Any]:
                                 }
                             },
                         },
-                        **_errors(404, 409),
+                        **_errors(404, 409, 503),
                     },
                 }
             },
@@ -74,7 +76,7 @@ def openapi_document() -> dict[str, Any]:
                                 }
                             },
                         },
-                        **_errors(400, 403, 404, 409, 413, 422, 429),
+                        **_errors(400, 403, 404, 409, 413, 422, 429, 503),
                     },
                 }
             },
@@ -94,7 +96,7 @@ def openapi_document() -> dict[str, Any]:
                             "description": "stored",
                             "content": {"application/json": {"schema": {"type": "object"}}},
                         },
-                        **_errors(400, 403, 404, 413, 422, 429),
+                        **_errors(400, 403, 404, 413, 422, 429, 503),
                     },
                 }
             },
