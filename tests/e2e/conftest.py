@@ -159,7 +159,11 @@ def sqlite_live_server(
 @pytest.fixture
 def page(browser: Browser) -> Iterator[Page]:
     """A fresh browser context and page; console errors fail the test."""
-    context = browser.new_context(viewport={"width": 1000, "height": 820}, locale="sv-SE")
+    # bypass_csp: Playwright's wait_for_function evaluates strings, which the pages' strict
+    # policy forbids; tests/e2e/test_csp.py runs the pages with the policy in force.
+    context = browser.new_context(
+        viewport={"width": 1000, "height": 820}, locale="sv-SE", bypass_csp=True
+    )
     page = context.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
