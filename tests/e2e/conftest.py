@@ -156,13 +156,10 @@ def sqlite_live_server(
     yield from serve_study(sqlite_template, tmp_path, tutor_dir / "experiment.yaml", 3)
 
 
-@pytest.fixture
-def page(browser: Browser) -> Iterator[Page]:
-    """A fresh browser context and page; console errors fail the test."""
-    # bypass_csp: Playwright's wait_for_function evaluates strings, which the pages' strict
-    # policy forbids; tests/e2e/test_csp.py runs the pages with the policy in force.
+def open_page(browser: Browser, *, bypass_csp: bool = True) -> Iterator[Page]:
+    """Yield a fresh browser context's page; errors in the page fail the test."""
     context = browser.new_context(
-        viewport={"width": 1000, "height": 820}, locale="sv-SE", bypass_csp=True
+        viewport={"width": 1000, "height": 820}, locale="sv-SE", bypass_csp=bypass_csp
     )
     page = context.new_page()
     errors: list[str] = []
@@ -171,6 +168,17 @@ def page(browser: Browser) -> Iterator[Page]:
     yield page
     context.close()
     assert not errors, f"errors in the page: {errors}"
+
+
+@pytest.fixture
+def page(browser: Browser) -> Iterator[Page]:
+    """A fresh browser context and page; console errors fail the test.
+
+    It bypasses the content security policy: Playwright's wait_for_function evaluates
+    strings, which the pages' strict policy forbids; tests/e2e/test_csp.py runs the pages
+    with the policy in force.
+    """
+    yield from open_page(browser)
 
 
 def screenshot(page: Page, name: str) -> Path:

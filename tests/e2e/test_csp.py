@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 from playwright.sync_api import Browser, Page
 
-from tests.e2e.conftest import LiveServer, screenshot, serve_study
+from tests.e2e.conftest import LiveServer, open_page, screenshot, serve_study
 from tests.e2e.test_runner_media import _begin, mini_dir  # noqa: F401  (the fixture)
 
 pytestmark = pytest.mark.e2e
@@ -41,14 +41,7 @@ def _violations(page: Page, console: list[str]) -> list[str]:
 @pytest.fixture
 def strict_page(browser: Browser) -> Iterator[Page]:
     """A page with the site's policy in force (the shared fixture bypasses it)."""
-    context = browser.new_context(viewport={"width": 1000, "height": 820}, locale="sv-SE")
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda exc: errors.append(str(exc)))
-    page.set_default_timeout(20_000)
-    yield page
-    context.close()
-    assert not errors, errors
+    yield from open_page(browser, bypass_csp=False)
 
 
 def _wait_for(page: Page, expression: str, timeout_s: float = 20) -> None:

@@ -87,18 +87,25 @@ def _children(pid: int) -> list[int]:
     return [int(p) for p in path.read_text().split()] if path.exists() else []
 
 
+def serve_workers(
+    template: dict[str, Any], tmp_path: Path, tutor_dir: Path, workers: int
+) -> Iterator[LiveServer]:
+    """Serve the tutor study to PARTICIPANTS participants with gunicorn workers."""
+    return serve_study(
+        template,
+        tmp_path,
+        tutor_dir / "experiment.yaml",
+        PARTICIPANTS,
+        args=("--workers", str(workers)),
+        env={"AVLAB_RATELIMITS": "off"},
+    )
+
+
 @pytest.fixture
 def workers(
     database_template: dict[str, Any], tmp_path: Path, tutor_dir: Path
 ) -> Iterator[LiveServer]:
-    yield from serve_study(
-        database_template,
-        tmp_path,
-        tutor_dir / "experiment.yaml",
-        PARTICIPANTS,
-        args=("--workers", "3"),
-        env={"AVLAB_RATELIMITS": "off"},
-    )
+    yield from serve_workers(database_template, tmp_path, tutor_dir, 3)
 
 
 def test_sigkill_of_every_worker_under_load_loses_and_duplicates_nothing(workers: LiveServer):
@@ -157,14 +164,7 @@ def test_postgresql_stopped_and_started_under_load(
     cluster: dict[str, Any], tmp_path: Path, tutor_dir: Path
 ):
     _migrate(cluster["url"], tmp_path)
-    run = serve_study(
-        cluster,
-        tmp_path,
-        tutor_dir / "experiment.yaml",
-        PARTICIPANTS,
-        args=("--workers", "2"),
-        env={"AVLAB_RATELIMITS": "off"},
-    )
+    run = serve_workers(cluster, tmp_path, tutor_dir, 2)
     server = next(run)
     try:
         start_sessions(server)
