@@ -19,7 +19,30 @@ from app.models import Answer, ClientEvent, Participant, Presentation, utcnow
 from app.services.definitions import definition_of
 from app.services.participants import progress
 
-INSERT_ANSWER = sa.insert(Answer).returning(Answer.id)  # built once, at import
+# The answer path's statements, built once at import (building them is a good part of the
+# cost of a request otherwise); values come as bound parameters.
+INSERT_ANSWER = sa.insert(Answer).returning(Answer.id)
+PRESENTATION = sa.select(Presentation).where(
+    Presentation.participant_id == sa.bindparam("participant"),
+    Presentation.seq == sa.bindparam("seq"),
+)
+# The conditional UPDATE that gives this request its trial: it matches only while nobody else
+# has answered ``seq``, and the database serialises it per participant.
+MOVE = (
+    sa.update(Participant)
+    .where(
+        Participant.id == sa.bindparam("participant"), Participant.answered == sa.bindparam("seq")
+    )
+    .values(
+        answered=sa.bindparam("next"),
+        answer_chain=sa.bindparam("chain"),
+        last_seen_at=sa.bindparam("now"),
+    )
+    .execution_options(synchronize_session=False)
+)
+MOVE_AND_COMPLETE = MOVE.values(
+    status="completed", completed_at=sa.bindparam("now", type_=Participant.completed_at.type)
+)
 KEY_PATTERN = re.compile(r"^[A-Za-z0-9_-]{8,64}$")
 MAX_RT_MS = 24 * 3600 * 1000
 EVENT_KINDS = (
@@ -130,11 +153,7 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
         raise ApiError(
             409, "out_of_order", f"trial number {participant.answered} must be answered first"
         )
-    presentation = session.scalar(
-        sa.select(Presentation).where(
-            Presentation.participant_id == participant.id, Presentation.seq == seq
-        )
-    )
+    presentation = session.scalar(PRESENTATION, {"participant": participant.id, "seq": seq})
     if presentation is None:
         raise ApiError(404, "no_such_trial", f"this session has no trial number {seq}")
     values = _answer_values(participant, presentation, payload, key)
@@ -143,15 +162,14 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
     completed = seq + 1 >= total
     now = values["received_at"]
     moved = session.execute(
-        sa.update(Participant)
-        .where(Participant.id == participant.id, Participant.answered == seq)
-        .values(
-            answered=seq + 1,
-            answer_chain=values["chain"],
-            last_seen_at=now,
-            **({"status": "completed", "completed_at": now} if completed else {}),
-        )
-        .execution_options(synchronize_session=False)
+        MOVE_AND_COMPLETE if completed else MOVE,
+        {
+            "participant": participant.id,
+            "seq": seq,
+            "next": seq + 1,
+            "chain": values["chain"],
+            "now": now,
+        },
     ).rowcount
     if moved != 1:
         session.rollback()

@@ -17,6 +17,12 @@ from app.kinds import AnswerInvalid, normalise_question_answer
 from app.models import Experiment, Participant, Presentation, RecruitmentLink, utcnow
 from app.services.definitions import definition_of
 
+# Every caller needs the experiment's definition next: one statement for both (built at import).
+BY_TOKEN = (
+    sa.select(Participant)
+    .where(Participant.token == sa.bindparam("token"))
+    .options(sa.orm.joinedload(Participant.experiment))
+)
 TOKEN_BYTES = 24  # 192 bits from the OS's CSPRNG: guessing a link is hopeless
 T = TypeVar("T")
 
@@ -144,12 +150,7 @@ def by_token(session: Session, token: str) -> Participant | None:
     """Return the participant whose personal token this is, or None."""
     if not token or len(token) > 64:
         return None
-    # Every caller needs the experiment's definition next: one statement for both.
-    return session.scalar(
-        sa.select(Participant)
-        .where(Participant.token == token)
-        .options(sa.orm.joinedload(Participant.experiment))
-    )
+    return session.scalar(BY_TOKEN, {"token": token})
 
 
 def give_consent(session: Session, participant: Participant) -> None:
