@@ -186,8 +186,9 @@ def test_a_backup_taken_under_load_restores_and_verifies(
     workers: LiveServer, database_template: dict[str, Any], tmp_path: Path
 ):
     start_sessions(workers)
-    ledger, threads = run_crowd(workers.url, workers.tokens, BRISK)
-    time.sleep(2.5)
+    # Slower answers (about 7 s per session), so that the backup lands mid-run.
+    ledger, threads = run_crowd(workers.url, workers.tokens, Behaviour(pause_s=(0.08, 0.16)))
+    time.sleep(1.0)
     out = tmp_path / "live.backup"
     made = avlab(workers.database_url, "backup", "--out", str(out))
     assert made.returncode == 0, made.stderr
