@@ -307,3 +307,34 @@ def test_participant_counters_follow_the_answers(tutor, participants):
     participant = db.session.scalar(sa.select(Participant).where(Participant.token == token))
     db.session.refresh(participant)
     assert (participant.answered, participant.items) == (3, 54)
+
+
+def test_a_short_secret_key_is_warned_about_at_start(caplog, tmp_path):
+    from app import create_app
+
+    with caplog.at_level("WARNING", logger="app"):
+        create_app({"SECRET_KEY": "short", "SQLALCHEMY_DATABASE_URI": "sqlite://"})
+    assert any("SECRET_KEY is shorter than 32" in r.getMessage() for r in caplog.records)
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="app"):
+        create_app({"SECRET_KEY": "k" * 64, "SQLALCHEMY_DATABASE_URI": "sqlite://"})
+    assert not any("SECRET_KEY" in r.getMessage() for r in caplog.records)
+
+
+def test_the_log_filter_redacts_tokens_wherever_they_appear(caplog):
+    import logging
+
+    from app import logredact
+
+    logredact.install()
+    token = "AbC123_-xyzTOKENvalue0123456789ab"
+    with caplog.at_level("INFO"):
+        logging.getLogger("waitress").info("GET /p/%s/start 500", token)
+        logging.getLogger("x").info("header X-Avlab-Token: %s", token)
+        logging.getLogger("y").info("cookie avlab_join_3=%s; path=/join/%s", token, token)
+        try:
+            raise ValueError(f"bad /join/{token}")
+        except ValueError:
+            logging.getLogger("z").exception("failed")
+    text = caplog.text
+    assert token not in text and text.count("[redacted]") >= 5
