@@ -124,7 +124,10 @@ def runner_document(
     clips = {
         c.clip_id: c
         for c in session.scalars(
-            sa.select(ClipRecord).where(ClipRecord.experiment_id == participant.experiment_id)
+            sa.select(ClipRecord)
+            .where(ClipRecord.experiment_id == participant.experiment_id)
+            # Each clip's files in the same query: lazy loads cost one SELECT per clip.
+            .options(sa.orm.joinedload(ClipRecord.media), sa.orm.joinedload(ClipRecord.track))
         )
     }
     rows = session.execute(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 from urllib.parse import urlsplit
 
@@ -59,9 +60,10 @@ def _json_body() -> Any:
         raise ApiError(400, "bad_json", str(exc)) from None
 
 
-def media_url(media: MediaFile) -> str:
-    """Return the URL of a stored media file."""
-    return url_for("main.media", name=media.filename)
+def media_urls() -> Callable[[MediaFile], str]:
+    """Return a function giving a stored file's URL (routing is asked once, not per clip)."""
+    prefix = url_for("main.media", name="-")[:-1]
+    return lambda media: prefix + media.filename
 
 
 @bp.get("/session")
@@ -70,7 +72,7 @@ def session_state() -> Response:
     participant = _participant()
     if participant.status not in ("started", "completed"):
         raise ApiError(409, "not_started", "consent and the questions come first")
-    return jsonify(runner_document(db.session, participant, media_url))
+    return jsonify(runner_document(db.session, participant, media_urls()))
 
 
 @bp.post("/answers")
