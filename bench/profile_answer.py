@@ -56,9 +56,17 @@ def main() -> None:
         )
         client = app.test_client()
         tokens = [study.tokens.get() for _ in range(people)]
+        client.get("/api/session", headers={"X-Avlab-Token": tokens[0]})  # warm caches
+        statements.clear()
+        cpu = time.process_time()
         docs = {
             t: client.get("/api/session", headers={"X-Avlab-Token": t}).get_json() for t in tokens
         }
+        cpu = time.process_time() - cpu
+        print(
+            f"GET /api/session: {1000 * cpu / len(tokens):.2f} ms CPU, "
+            f"{sum(statements.values()) / len(tokens):.0f} statements"
+        )
         statements.clear()
         profiler = Profiler()
         done = 0
