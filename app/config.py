@@ -20,6 +20,8 @@ class Config:
     # (AVLAB_RATELIMIT_STORAGE); if it cannot be reached, requests pass rather than fail.
     RATELIMIT_STORAGE_URI = "memory://"
     RATELIMIT_SWALLOW_ERRORS = True
+    # A moving window: no double burst across a window's edge (and tests do not straddle one).
+    RATELIMIT_STRATEGY = "moving-window"
     RATELIMIT_HEADERS_ENABLED = True
     RATELIMIT_LOGIN = "10 per minute"  # per account and client address
     # Addresses (or networks) of the reverse proxy whose X-Forwarded-* headers are believed
