@@ -111,6 +111,16 @@ def _flag(payload: dict[str, Any], field: str) -> bool | None:
     return value
 
 
+def first_unanswered(session: Session, participant: Participant) -> Presentation | None:
+    """Return the participant's first presentation without an answer, or None when done.
+
+    Answers are stored in plan order, so it is the presentation numbered ``answered``.
+    """
+    return session.scalar(
+        PRESENTATION, {"participant": participant.id, "seq": participant.answered}
+    )
+
+
 def record_answer(session: Session, participant: Participant, payload: Any) -> Recorded:
     """Validate and store one answer; the same idempotency key sent again is stored once.
 
@@ -135,7 +145,7 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
     if participant.status != "started" or seq != participant.answered:
         existing = _answer_by_key(session, key)
         if existing is not None:
-            return _replay(participant, existing)
+            return _replay(session, participant, existing)
     if participant.status == "completed":
         raise ApiError(
             409, "session_completed", "This session is complete; nothing more can be answered."
@@ -188,7 +198,7 @@ def _after_race(session: Session, participant: Participant, key: str, seq: int) 
     """Answer a request that lost the race for its trial: a replay if it was its own key."""
     raced = _answer_by_key(session, key)
     if raced is not None:
-        return _replay(participant, raced)
+        return _replay(session, participant, raced)
     raise _already_answered(seq)
 
 
@@ -209,10 +219,10 @@ def _answer_by_key(session: Session, key: str) -> Answer | None:
     return session.scalar(sa.select(Answer).where(Answer.idempotency_key == key))
 
 
-def _replay(participant: Participant, answer: Answer) -> Recorded:
+def _replay(session: Session, participant: Participant, answer: Answer) -> Recorded:
     if answer.presentation.participant_id != participant.id:
         raise ApiError(409, "key_reused", "this idempotency key belongs to another answer")
-    answered, total = progress(participant)
+    answered, total = progress(session, participant)
     return Recorded(
         answer.id,
         answer.presentation.seq,

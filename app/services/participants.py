@@ -267,6 +267,10 @@ def list_load(session: Session, experiment: Experiment, recent_minutes: int) -> 
     return {list_id: count for list_id, count in rows}
 
 
-def progress(participant: Participant) -> tuple[int, int]:
-    """Return (answered, total) over the participant's stored plan."""
+def progress(session: Session, participant: Participant) -> tuple[int, int]:
+    """Return (answered, total) over the participant's stored plan.
+
+    Read from the participant's counters (kept exact by ``record_answer``); ``session`` is
+    not queried.
+    """
     return participant.answered, participant.items
