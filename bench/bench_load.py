@@ -274,6 +274,15 @@ def check_database(url: str, ledger: Ledger) -> str:
     return "ok" if not missing and not duplicated else f"{missing} lost, {duplicated} duplicated"
 
 
+def _drop_schema(base: str, schema: str) -> None:
+    from app import _normalise_db_url
+
+    engine = sa.create_engine(_normalise_db_url(base))
+    with engine.begin() as conn:
+        conn.execute(sa.text(f"DROP SCHEMA IF EXISTS {schema} CASCADE"))
+    engine.dispose()
+
+
 def _pg_url(base: str, schema: str) -> str:
     from app import _normalise_db_url
 
@@ -353,6 +362,8 @@ def main() -> None:
                         )
                 print(f"{backend:<11}{setup:<20}database check: {check_database(url, ledger)}")
     finally:
+        if args.pg and not args.sqlite_only:
+            _drop_schema(args.pg, f"avlab_bench_{os.getpid()}")
         if os.environ.get("AVLAB_BENCH_KEEP"):
             print(f"kept {folder}")
         else:

@@ -204,12 +204,17 @@ def test_a_backup_taken_under_load_restores_and_verifies(
         with admin.connect() as conn:
             conn.execute(sa.text(f"DROP DATABASE IF EXISTS {restored_db}"))
             conn.execute(sa.text(f"CREATE DATABASE {restored_db}"))
-        admin.dispose()
         restored_url = workers.database_url.replace("/test?", f"/{restored_db}?")
-    done = avlab(restored_url, "restore", str(out), "--yes")
-    assert done.returncode == 0, done.stderr
-    verified = avlab(restored_url, "verify", "tutor")
-    assert verified.returncode == 0, verified.stdout + verified.stderr
-    restored = stored_keys(restored_url)
-    assert 0 < len(restored) < len(workers.tokens) * ITEMS  # a moment in the middle of the run
-    assert set(restored) <= set(stored_keys(workers.database_url))
+    try:
+        done = avlab(restored_url, "restore", str(out), "--yes")
+        assert done.returncode == 0, done.stderr
+        verified = avlab(restored_url, "verify", "tutor")
+        assert verified.returncode == 0, verified.stdout + verified.stderr
+        restored = stored_keys(restored_url)
+        assert 0 < len(restored) < len(workers.tokens) * ITEMS  # mid-run
+        assert set(restored) <= set(stored_keys(workers.database_url))
+    finally:
+        if database_template["backend"] == "postgresql":
+            with admin.connect() as conn:
+                conn.execute(sa.text(f"DROP DATABASE IF EXISTS {restored_db} WITH (FORCE)"))
+            admin.dispose()
