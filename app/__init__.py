@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import os
 import secrets
+import time
 from pathlib import Path
 from typing import Any
 
 from flask import Flask
 
 from app.config import Config
-
-ROOT = Path(__file__).resolve().parent.parent
+from app.paths import CHECKOUT as ROOT
+from app.paths import MIGRATIONS, STATIC, in_checkout
 
 
 def create_app(config: type[Config] | dict[str, Any] | None = None) -> Flask:
@@ -22,17 +23,38 @@ def create_app(config: type[Config] | dict[str, Any] | None = None) -> Flask:
     """
     app = Flask(
         __name__,
-        static_folder=str(ROOT / "static"),
+        static_folder=str(STATIC),
         static_url_path="/static",
-        instance_path=os.environ.get("AVLAB_INSTANCE_PATH") or str(ROOT / "instance"),
+        # A checkout keeps its instance beside the code; an installed package uses Flask's
+        # default, <prefix>/var/app-instance (set AVLAB_INSTANCE_PATH in production).
+        instance_path=os.environ.get("AVLAB_INSTANCE_PATH")
+        or (str(ROOT / "instance") if in_checkout() else None),
         instance_relative_config=True,
     )
     configure_settings(app, config)
+    configure_logging(app)
     register_extensions(app)
     register_blueprints(app)
     register_error_handlers(app)
     register_template_helpers(app)
+    register_security(app)
     return app
+
+
+# Settings an operator gives in the environment: variable -> (config key, converter).
+ENVIRONMENT_SETTINGS: dict[str, tuple[str, Any]] = {
+    "AVLAB_RATELIMIT_STORAGE": ("RATELIMIT_STORAGE_URI", str),
+    "AVLAB_RATELIMITS": ("RATELIMIT_ENABLED", lambda v: v.lower() not in ("0", "off", "false")),
+    "AVLAB_RATELIMIT_PREFIX": ("RATELIMIT_KEY_PREFIX", str),
+    "AVLAB_RATELIMIT_JOIN": ("RATELIMIT_JOIN", str),
+    "AVLAB_RATELIMIT_TOKEN": ("RATELIMIT_TOKEN_PAGES", str),
+    "AVLAB_RATELIMIT_LOGIN": ("RATELIMIT_LOGIN", str),
+    "AVLAB_TRUSTED_PROXIES": ("TRUSTED_PROXIES", str),
+    "AVLAB_FRAME_ANCESTORS": ("FRAME_ANCESTORS", str),
+    "AVLAB_CONSOLE_IDLE_MINUTES": ("CONSOLE_IDLE_MINUTES", int),
+    "AVLAB_RETENTION_DAYS": ("RETENTION_DAYS", int),
+    "AVLAB_MAX_UPLOAD_MB": ("MAX_UPLOAD_MB", int),
+}
 
 
 def configure_settings(app: Flask, config: type[Config] | dict[str, Any] | None) -> None:
@@ -53,7 +75,10 @@ def configure_settings(app: Flask, config: type[Config] | dict[str, Any] | None)
     if app.config["SQLALCHEMY_DATABASE_URI"].startswith("sqlite"):
         # SQLite's pool has no use for pre-ping, and the in-memory database must be one
         # connection shared by every thread (the test client runs views in this thread).
-        options = {"connect_args": {"check_same_thread": False}}
+        options: dict[str, Any] = {
+            "connect_args": {"check_same_thread": False},
+            "hide_parameters": True,
+        }
         if app.config["SQLALCHEMY_DATABASE_URI"] in ("sqlite://", "sqlite:///:memory:"):
             from sqlalchemy.pool import StaticPool
 
@@ -65,8 +90,9 @@ def configure_settings(app: Flask, config: type[Config] | dict[str, Any] | None)
         app.config["SECRET_KEY"] = _instance_secret(Path(app.instance_path))
     if os.environ.get("AVLAB_SECURE_COOKIES") == "1":
         app.config["SESSION_COOKIE_SECURE"] = True
-    if os.environ.get("AVLAB_MAX_UPLOAD_MB"):
-        app.config["MAX_UPLOAD_MB"] = int(os.environ["AVLAB_MAX_UPLOAD_MB"])
+    for variable, (key, convert) in ENVIRONMENT_SETTINGS.items():
+        if os.environ.get(variable):
+            app.config[key] = convert(os.environ[variable])
     if not app.config.get("MEDIA_FOLDER"):
         app.config["MEDIA_FOLDER"] = str(Path(app.instance_path) / "media")
 
@@ -88,6 +114,22 @@ def _instance_secret(instance: Path) -> str:
     return path.read_text().strip()
 
 
+def configure_logging(app: Flask) -> None:
+    """Redact participant tokens from every log record of the process."""
+    from app import logredact
+
+    logredact.install()
+
+
+def register_security(app: Flask) -> None:
+    """Security headers, the trusted-proxy boundary, warnings about unsafe settings."""
+    from app import security
+
+    security.register_headers(app)
+    security.register_proxy(app)
+    security.warn_about_settings(app)
+
+
 def register_extensions(app: Flask) -> None:
     """Bind the extensions to this app."""
     from app.extensions import csrf, db, limiter, login_manager, migrate, register_sqlite_pragmas
@@ -95,7 +137,7 @@ def register_extensions(app: Flask) -> None:
 
     register_sqlite_pragmas()
     db.init_app(app)
-    migrate.init_app(app, db, directory=str(ROOT / "migrations"), render_as_batch=True)
+    migrate.init_app(app, db, directory=str(MIGRATIONS), render_as_batch=True)
     csrf.init_app(app)
     limiter.init_app(app)
     login_manager.init_app(app)
@@ -103,7 +145,26 @@ def register_extensions(app: Flask) -> None:
 
     @login_manager.user_loader
     def load_user(user_id: str) -> User | None:
-        return db.session.get(User, int(user_id))
+        # Server-side session checks: logout and password change end sessions everywhere,
+        # an idle session expires. A refused cookie is emptied.
+        from flask import session
+
+        from app.experimenter.routes import SESSION_SEEN, SESSION_VERSION
+        from app.services.accounts import session_is_valid
+
+        user = db.session.get(User, int(user_id))
+        now = time.time()
+        if not session_is_valid(
+            user,
+            session.get(SESSION_VERSION),
+            session.get(SESSION_SEEN),
+            idle_minutes=app.config["CONSOLE_IDLE_MINUTES"],
+        ):
+            session.clear()
+            return None
+        if now - session[SESSION_SEEN] > 30:  # rewrite the cookie at most twice a minute
+            session[SESSION_SEEN] = int(now)
+        return user
 
 
 def register_blueprints(app: Flask) -> None:

@@ -15,14 +15,23 @@ import sqlalchemy as sa
 from flask import Flask, current_app
 from flask.cli import FlaskGroup, with_appcontext
 
-from app import ROOT, create_app
+from app import create_app
 from app.cli_analysis import register_analysis_commands
 from app.extensions import db
 from app.media import MediaStore
 from app.models import Experiment, User
+from app.paths import EXAMPLES, MIGRATIONS
+from app.serving import (
+    DEFAULT_CONNECTION_LIMIT,
+    DEFAULT_THREADS,
+    ServeOptions,
+    default_workers,
+    serve_waitress,
+)
+from app.serving import serve as run_server
 from avlab_core.definition import DefinitionError
 
-DEMO_DEFINITION = ROOT / "examples" / "tutor" / "experiment.yaml"
+DEMO_DEFINITION = EXAMPLES / "tutor" / "experiment.yaml"
 
 
 def _create_app() -> Flask:
@@ -57,7 +66,7 @@ def upgrade_database() -> None:
     """Apply every Alembic migration to the configured database."""
     from flask_migrate import upgrade
 
-    upgrade(directory=str(ROOT / "migrations"))
+    upgrade(directory=str(MIGRATIONS))
 
 
 @main.command("init-db")
@@ -176,29 +185,115 @@ def export(slug: str, out: Path, include_pilot: bool) -> None:
         click.echo(f"wrote {out / f.name}{rows}")
 
 
+@main.command("backup")
+@click.option(
+    "--out", required=True, type=click.Path(dir_okay=False, path_type=Path), help="Backup file."
+)
+@with_appcontext
+def backup_command(out: Path) -> None:
+    """Back up the database while the server runs (SQLite backup API, or pg_dump)."""
+    from app.backup import BackupError, backup
+
+    try:
+        click.echo(backup(current_app.config["SQLALCHEMY_DATABASE_URI"], out))
+    except BackupError as exc:
+        raise click.ClickException(str(exc)) from exc
+
+
+@main.command("restore")
+@click.argument("file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--yes", is_flag=True, help="Do not ask before replacing the database.")
+@with_appcontext
+def restore_command(file: Path, yes: bool) -> None:
+    """Replace the configured database with a backup (stop the server first)."""
+    from app.backup import BackupError, restore
+
+    url = current_app.config["SQLALCHEMY_DATABASE_URI"]
+    shown = db.engine.url.render_as_string(hide_password=True)
+    if not yes:
+        click.confirm(f"replace everything in {shown} with {file}?", abort=True)
+    db.engine.dispose()
+    try:
+        click.echo(restore(url, file))
+    except BackupError as exc:
+        raise click.ClickException(str(exc)) from exc
+
+
+@main.command("verify")
+@click.argument("slug")
+@with_appcontext
+def verify_command(slug: str) -> None:
+    """Check every stored answer of a study against its hash chain; exit 1 on a problem."""
+    from app.services.verification import verify_experiment
+
+    result = verify_experiment(db.session, _experiment(slug))
+    for problem in result.problems:
+        at = "" if problem.seq is None else f" seq {problem.seq}"
+        click.echo(f"{problem.participant}{at}: {problem.problem}")
+    summary = f"{result.answers} answers of {result.participants} participants checked"
+    if result.problems:
+        raise click.ClickException(f"{len(result.problems)} problem(s); {summary}")
+    click.echo(f"ok: {summary}, every chain intact")
+
+
+@main.command("retention")
+@click.option(
+    "--days",
+    type=click.IntRange(1),
+    help="Age limit in days (default: the RETENTION_DAYS setting, AVLAB_RETENTION_DAYS).",
+)
+@click.option("--delete", is_flag=True, help="Delete the participants instead of anonymising.")
+@click.option("--dry-run", is_flag=True, help="Only count who would be affected.")
+@with_appcontext
+def retention_command(days: int | None, delete: bool, dry_run: bool) -> None:
+    """Anonymise (or delete) participants whose session began more than N days ago."""
+    from app.services.retention import apply_retention
+
+    days = days or current_app.config.get("RETENTION_DAYS")
+    if not days:
+        raise click.UsageError("give --days N or set AVLAB_RETENTION_DAYS")
+    result = apply_retention(db.session, days, delete=delete, dry_run=dry_run)
+    click.echo(f"{result.action}: {result.matched} participant(s) older than {days} days")
+
+
 @main.command("serve")
 @click.option("--host", default="127.0.0.1", show_default=True)
 @click.option("--port", default=5000, show_default=True, type=int)
-@click.option("--threads", default=8, show_default=True, type=int)
+@click.option(
+    "--workers",
+    type=click.IntRange(1, 64),
+    help="Worker processes (gunicorn when more than 1). Default: 1 on SQLite, cores + 1 on "
+    "PostgreSQL.",
+)
+@click.option(
+    "--threads",
+    default=DEFAULT_THREADS,
+    show_default=True,
+    type=click.IntRange(1, 256),
+    help="Threads per worker (requests in progress at once).",
+)
+@click.option(
+    "--connection-limit",
+    default=DEFAULT_CONNECTION_LIMIT,
+    show_default=True,
+    type=click.IntRange(1, 100_000),
+    help="Open connections per worker (idle keep-alive ones hold no thread).",
+)
 @with_appcontext
-def serve(host: str, port: int, threads: int) -> None:
-    """Serve avlab with the production WSGI server (waitress)."""
-    serve_app(current_app._get_current_object(), host, port, threads)  # type: ignore[attr-defined]
+def serve(host: str, port: int, workers: int | None, threads: int, connection_limit: int) -> None:
+    """Serve avlab with a production WSGI server (gunicorn gthread workers, or waitress)."""
+    app = current_app._get_current_object()  # type: ignore[attr-defined]
+    url = app.config["SQLALCHEMY_DATABASE_URI"]
+    options = ServeOptions(host, port, workers or default_workers(url), threads, connection_limit)
+    # Workers build their own app (and database pool) after the fork.
+    factory = (lambda: app) if options.workers == 1 else create_app
+    run_server(factory, options, log=click.echo)
 
 
-def serve_app(app: Flask, host: str, port: int, threads: int = 8) -> None:
-    """Run waitress on the app until interrupted."""
-    from waitress import serve as waitress_serve
-
+def serve_app(app: Flask, host: str, port: int, threads: int = DEFAULT_THREADS) -> None:
+    """Run waitress on the app in this process until interrupted."""
     click.echo(f"avlab serving on http://{host}:{port}/ (Ctrl+C stops)")
-    waitress_serve(
-        app,
-        host=host,
-        port=port,
-        threads=threads,
-        ident="avlab",
-        clear_untrusted_proxy_headers=True,
-    )
+    serve_waitress(app, ServeOptions(host, port, 1, threads, DEFAULT_CONNECTION_LIMIT))
 
 
 @main.command("demo")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 from urllib.parse import urlsplit
 
@@ -11,6 +12,7 @@ from app.api import bp
 from app.api.openapi import openapi_document
 from app.errors import ApiError
 from app.extensions import csrf, db, limiter
+from app.jsonbody import BadJson, parse_strict
 from app.models import MediaFile, Participant
 from app.runner_payload import runner_document
 from app.services import answers as answer_svc
@@ -50,15 +52,18 @@ def _participant() -> Participant:
 def _json_body() -> Any:
     if request.content_length and request.content_length > current_app.config["MAX_ANSWER_BYTES"]:
         raise ApiError(413, "too_large", "the request body is too large")
-    body = request.get_json(silent=True)
-    if body is None:
+    if not request.is_json:
         raise ApiError(400, "bad_request", "the body must be JSON (Content-Type: application/json)")
-    return body
+    try:
+        return parse_strict(request.get_data(cache=False))
+    except BadJson as exc:
+        raise ApiError(400, "bad_json", str(exc)) from None
 
 
-def media_url(media: MediaFile) -> str:
-    """Return the URL of a stored media file."""
-    return url_for("main.media", name=media.filename)
+def media_urls() -> Callable[[MediaFile], str]:
+    """Return a function giving a stored file's URL (routing is asked once, not per clip)."""
+    prefix = url_for("main.media", name="-")[:-1]
+    return lambda media: prefix + media.filename
 
 
 @bp.get("/session")
@@ -67,21 +72,22 @@ def session_state() -> Response:
     participant = _participant()
     if participant.status not in ("started", "completed"):
         raise ApiError(409, "not_started", "consent and the questions come first")
-    return jsonify(runner_document(db.session, participant, media_url))
+    return jsonify(runner_document(db.session, participant, media_urls()))
 
 
 @bp.post("/answers")
 @limiter.limit(_answer_limit, key_func=_token_key)
 def post_answer() -> tuple[Response, int]:
     """Store one answer (idempotent by its key); 201 when stored now, 200 when already."""
+    body = _json_body()
     participant = _participant()
-    recorded = answer_svc.record_answer(db.session, participant, _json_body())
+    recorded = answer_svc.record_answer(db.session, participant, body)
     completion = None
     if recorded.completed:
         completion = completion_for(participant)
     body = {
-        "answer_id": recorded.answer.id,
-        "seq": recorded.answer.presentation.seq,
+        "answer_id": recorded.answer_id,
+        "seq": recorded.seq,
         "stored": True,
         "duplicate": not recorded.created,
         "answered": recorded.answered,
@@ -96,8 +102,9 @@ def post_answer() -> tuple[Response, int]:
 @limiter.limit(_answer_limit, key_func=_token_key)
 def post_event() -> tuple[Response, int]:
     """Store a playback problem or another client event."""
+    body = _json_body()
     participant = _participant()
-    event = answer_svc.record_event(db.session, participant, _json_body())
+    event = answer_svc.record_event(db.session, participant, body)
     return jsonify(event_id=event.id, stored=True), 201
 
 

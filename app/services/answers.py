@@ -13,21 +13,50 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app.errors import ApiError
+from app.integrity import CHAINED_FIELDS, link
 from app.models import Answer, ClientEvent, Participant, Presentation, utcnow
 from app.services.definitions import definition_of
 from app.services.participants import progress
 from avlab_core.export_contract import EVENT_KINDS
 from avlab_core.kinds import AnswerInvalid, Context, kind_of
 
+# The answer path's statements, built once at import (building them is a good part of the
+# cost of a request otherwise); values come as bound parameters.
+INSERT_ANSWER = sa.insert(Answer).returning(Answer.id)
+PRESENTATION = sa.select(Presentation).where(
+    Presentation.participant_id == sa.bindparam("participant"),
+    Presentation.seq == sa.bindparam("seq"),
+)
+# The conditional UPDATE that gives this request its trial: it matches only while nobody else
+# has answered ``seq``, and the database serialises it per participant.
+MOVE = (
+    sa.update(Participant)
+    .where(
+        Participant.id == sa.bindparam("participant"), Participant.answered == sa.bindparam("seq")
+    )
+    .values(
+        answered=sa.bindparam("next"),
+        answer_chain=sa.bindparam("chain"),
+        last_seen_at=sa.bindparam("now"),
+    )
+    .execution_options(synchronize_session=False)
+)
+MOVE_AND_COMPLETE = MOVE.values(
+    status="completed", completed_at=sa.bindparam("now", type_=Participant.completed_at.type)
+)
 KEY_PATTERN = re.compile(r"^[A-Za-z0-9_-]{8,64}$")
 MAX_RT_MS = 24 * 3600 * 1000
 
 
 @dataclass(frozen=True)
 class Recorded:
-    """The stored answer, whether this request created it, and the session's state after it."""
+    """The stored answer, whether this request created it, and the session's state after it.
 
-    answer: Answer
+    Plain values, not ORM objects: after the commit they are read without another query.
+    """
+
+    answer_id: int
+    seq: int
     created: bool
     completed: bool
     answered: int
@@ -75,13 +104,12 @@ def _flag(payload: dict[str, Any], field: str) -> bool | None:
 
 
 def first_unanswered(session: Session, participant: Participant) -> Presentation | None:
-    """Return the participant's first presentation without an answer, or None when done."""
+    """Return the participant's first presentation without an answer, or None when done.
+
+    Answers are stored in plan order, so it is the presentation numbered ``answered``.
+    """
     return session.scalar(
-        sa.select(Presentation)
-        .outerjoin(Answer)
-        .where(Presentation.participant_id == participant.id, Answer.id.is_(None))
-        .order_by(Presentation.seq)
-        .limit(1)
+        PRESENTATION, {"participant": participant.id, "seq": participant.answered}
     )
 
 
@@ -91,6 +119,12 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
     Refusals (nothing stored): 409 ``already_answered`` for a second answer to a trial (another
     tab), 409 ``out_of_order`` for an answer ahead of the first unanswered trial, 409
     ``session_completed``, 404 ``no_such_trial``, 422 ``invalid_answer``.
+
+    Answers are stored strictly in plan order, so the participant's ``answered`` counter is the
+    one seq that may be answered next. The request that moves it (a conditional UPDATE, which
+    the database serialises per participant) is the one that stores the answer; a racing
+    duplicate finds it moved and answers as a replay. A fresh answer costs three statements
+    after the participant's lookup: the presentation, the UPDATE and the INSERT.
     """
     if not isinstance(payload, dict):
         raise ApiError(400, "bad_request", "the body must be a JSON object")
@@ -99,9 +133,11 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
         raise ApiError(
             422, "invalid_answer", "idempotency_key must be 8 to 64 letters, digits, '-' or '_'"
         )
-    existing = _answer_by_key(session, key)
-    if existing is not None:
-        return _replay(session, participant, existing)
+    seq = payload.get("seq")
+    if participant.status != "started" or seq != participant.answered:
+        existing = _answer_by_key(session, key)
+        if existing is not None:
+            return _replay(session, participant, existing)
     if participant.status == "completed":
         raise ApiError(
             409, "session_completed", "This session is complete; nothing more can be answered."
@@ -111,41 +147,64 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
     seq = _number(payload, "seq", low=0, high=10**6, integer=True)
     if seq is None:
         raise ApiError(422, "invalid_answer", "seq (the trial's number in the session) is required")
-    presentation = session.scalar(
-        sa.select(Presentation).where(
-            Presentation.participant_id == participant.id, Presentation.seq == seq
+    if seq >= participant.items:
+        raise ApiError(404, "no_such_trial", f"this session has no trial number {seq}")
+    if seq < participant.answered:
+        raise _already_answered(seq)
+    if seq > participant.answered:
+        raise ApiError(
+            409, "out_of_order", f"trial number {participant.answered} must be answered first"
         )
-    )
+    presentation = session.scalar(PRESENTATION, {"participant": participant.id, "seq": seq})
     if presentation is None:
         raise ApiError(404, "no_such_trial", f"this session has no trial number {seq}")
-    if presentation.answer is not None:
-        raise ApiError(
-            409, "already_answered", f"trial number {seq} already has an answer (from another tab?)"
-        )
-    nxt = first_unanswered(session, participant)
-    if nxt is not None and nxt.seq != seq:
-        raise ApiError(409, "out_of_order", f"trial number {nxt.seq} must be answered first")
-    answer = _build_answer(participant, presentation, payload, key)
-    session.add(answer)
-    try:
-        session.flush()
-    except IntegrityError:
-        # A concurrent request with the same key or for the same trial won the race.
+    values = _answer_values(participant, presentation, payload, key)
+    values["chain"] = link(participant.answer_chain, _chained_fields(values, presentation))
+    total = participant.items
+    completed = seq + 1 >= total
+    now = values["received_at"]
+    moved = session.execute(
+        MOVE_AND_COMPLETE if completed else MOVE,
+        {
+            "participant": participant.id,
+            "seq": seq,
+            "next": seq + 1,
+            "chain": values["chain"],
+            "now": now,
+        },
+    ).rowcount
+    if moved != 1:
         session.rollback()
-        raced = _answer_by_key(session, key)
-        if raced is not None:
-            return _replay(session, participant, raced)
-        raise ApiError(
-            409, "already_answered", f"trial number {seq} already has an answer (from another tab?)"
-        ) from None
-    answered, total = progress(session, participant)
-    completed = answered >= total
-    if completed:
-        participant.status = "completed"
-        participant.completed_at = utcnow()
-    participant.last_seen_at = utcnow()
+        return _after_race(session, participant, key, seq)
+    try:
+        # A Core INSERT: no ORM unit of work for a row this request never reads again.
+        answer_id = session.execute(INSERT_ANSWER, values).scalar_one()
+    except IntegrityError:
+        session.rollback()
+        return _after_race(session, participant, key, seq)
     session.commit()
-    return Recorded(answer, True, completed, answered, total)
+    return Recorded(answer_id, seq, True, completed, seq + 1, total)
+
+
+def _after_race(session: Session, participant: Participant, key: str, seq: int) -> Recorded:
+    """Answer a request that lost the race for its trial: a replay if it was its own key."""
+    raced = _answer_by_key(session, key)
+    if raced is not None:
+        return _replay(session, participant, raced)
+    raise _already_answered(seq)
+
+
+def _already_answered(seq: int) -> ApiError:
+    return ApiError(
+        409, "already_answered", f"trial number {seq} already has an answer (from another tab?)"
+    )
+
+
+def _chained_fields(values: dict[str, Any], presentation: Presentation) -> dict[str, Any]:
+    """Return what the hash chain covers of an answer (``app.integrity.CHAINED_FIELDS``)."""
+    row = {name: values.get(name) for name in CHAINED_FIELDS}
+    row.update(seq=presentation.seq, block=presentation.block, trial=presentation.trial)
+    return row
 
 
 def _answer_by_key(session: Session, key: str) -> Answer | None:
@@ -156,12 +215,20 @@ def _replay(session: Session, participant: Participant, answer: Answer) -> Recor
     if answer.presentation.participant_id != participant.id:
         raise ApiError(409, "key_reused", "this idempotency key belongs to another answer")
     answered, total = progress(session, participant)
-    return Recorded(answer, False, participant.status == "completed", answered, total)
+    return Recorded(
+        answer.id,
+        answer.presentation.seq,
+        False,
+        participant.status == "completed",
+        answered,
+        total,
+    )
 
 
-def _build_answer(
+def _answer_values(
     participant: Participant, presentation: Presentation, payload: dict[str, Any], key: str
-) -> Answer:
+) -> dict[str, Any]:
+    """Validate an answer against its trial; return the answer row's column values."""
     definition = definition_of(participant.experiment)
     block = definition.block(presentation.block)
     trial = definition.trial(presentation.block, presentation.trial)
@@ -192,23 +259,23 @@ def _build_answer(
     media_error = playback.get("media_error")
     if media_error is not None and not isinstance(media_error, str):
         raise ApiError(422, "invalid_answer", "playback.media_error must be text")
-    return Answer(
-        presentation=presentation,
-        idempotency_key=key,
-        response=response,
-        rt_ms=_number(payload, "rt_ms", low=0, high=MAX_RT_MS),
-        replays=_number(payload, "replays", low=0, high=max_replays, integer=True, default=0),
-        timed_out=timed_out,
-        presented_at=presented_at + offset if presented_at else None,
-        answered_at=answered_at + offset if answered_at else received,
-        received_at=received,
-        onset_lag_ms=_number(playback, "onset_lag_ms", low=-1e5, high=MAX_RT_MS),
-        played_to_end=_flag(playback, "played_to_end"),
-        stalls=_number(playback, "stalls", low=0, high=10**6, integer=True),
-        autoplay_blocked=_flag(playback, "autoplay_blocked"),
-        media_error=media_error[:256] if media_error else None,
-        playback=_bounded_log(playback),
-    )
+    return {
+        "presentation_id": presentation.id,
+        "idempotency_key": key,
+        "response": response,
+        "rt_ms": _number(payload, "rt_ms", low=0, high=MAX_RT_MS),
+        "replays": _number(payload, "replays", low=0, high=max_replays, integer=True, default=0),
+        "timed_out": timed_out,
+        "presented_at": presented_at + offset if presented_at else None,
+        "answered_at": answered_at + offset if answered_at else received,
+        "received_at": received,
+        "onset_lag_ms": _number(playback, "onset_lag_ms", low=-1e5, high=MAX_RT_MS),
+        "played_to_end": _flag(playback, "played_to_end"),
+        "stalls": _number(playback, "stalls", low=0, high=10**6, integer=True),
+        "autoplay_blocked": _flag(playback, "autoplay_blocked"),
+        "media_error": media_error[:256] if media_error else None,
+        "playback": _bounded_log(playback),
+    }
 
 
 def _clock_offset(payload: dict[str, Any], received: datetime) -> timedelta:

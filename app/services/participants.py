@@ -12,11 +12,17 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app.errors import ApiError
-from app.models import Answer, Experiment, Participant, Presentation, RecruitmentLink, utcnow
+from app.models import Experiment, Participant, Presentation, RecruitmentLink, utcnow
 from app.services.definitions import definition_of
 from avlab_core.design import build_plan, choose_list, new_seed
 from avlab_core.kinds import AnswerInvalid, normalise_question_answer
 
+# Every caller needs the experiment's definition next: one statement for both (built at import).
+BY_TOKEN = (
+    sa.select(Participant)
+    .where(Participant.token == sa.bindparam("token"))
+    .options(sa.orm.joinedload(Participant.experiment))
+)
 TOKEN_BYTES = 24  # 192 bits from the OS's CSPRNG: guessing a link is hopeless
 T = TypeVar("T")
 
@@ -38,20 +44,17 @@ def _retry_on_conflict(session: Session, attempt: Callable[[], T], tries: int = 
     raise AssertionError("unreachable")
 
 
-def _next_public_number(session: Session, experiment: Experiment) -> int:
-    # After the highest number given so far (not a count): a deleted participant's id is never
-    # given again, and pilots (pilot-001...) use up no numbers.
-    last = session.scalar(
-        sa.select(Participant.public_id)
-        .where(
-            Participant.experiment_id == experiment.id,
-            Participant.pilot.is_(False),
-            Participant.public_id.like("P%"),
-        )
-        .order_by(sa.func.length(Participant.public_id).desc(), Participant.public_id.desc())
-        .limit(1)
+def _claim(session: Session, column: sa.orm.InstrumentedAttribute[int], row_id: int, n: int) -> int:
+    """Raise a counter of the experiment by ``n`` in this transaction; return its old value.
+
+    The UPDATE comes first: it takes the row's lock (the database's write lock on SQLite)
+    until the transaction ends, so concurrent writers are served one after the other and the
+    value read back is this transaction's own.
+    """
+    session.execute(
+        sa.update(Experiment).where(Experiment.id == row_id).values({column: column + n})
     )
-    return int(last[1:]) + 1 if last and last[1:].isdigit() else 1
+    return int(session.scalar(sa.select(column).where(Experiment.id == row_id)) or 0) - n
 
 
 def create_participants(session: Session, experiment: Experiment, n: int) -> list[Participant]:
@@ -60,7 +63,7 @@ def create_participants(session: Session, experiment: Experiment, n: int) -> lis
         raise ValueError("the number of participants must be between 1 and 100000")
 
     def attempt() -> list[Participant]:
-        first = _next_public_number(session, experiment)
+        first = _claim(session, Experiment.participants_made, experiment.id, n) + 1
         made = [
             Participant(experiment=experiment, token=new_token(), public_id=f"P{first + i:04d}")
             for i in range(n)
@@ -121,21 +124,23 @@ def join(
     if not experiment.is_open:
         raise ApiError(410, "study_closed", "This study is closed.")
     quota = link.quota if link.quota is not None else definition_of(experiment).spec.quota
-    if quota is not None:
-        minted = session.scalar(
-            sa.select(sa.func.count())
-            .select_from(Participant)
-            .where(Participant.recruitment_link_id == link.id)
-        )
-        if (minted or 0) >= quota:
-            raise ApiError(410, "study_full", "This study has all the participants it needs.")
+    link_id, experiment_id = link.id, experiment.id
 
     def attempt() -> Participant:
+        # One conditional UPDATE both checks and takes a place: under concurrent joins the
+        # database serialises them on the link's row, so the quota holds exactly.
+        claim = sa.update(RecruitmentLink).where(RecruitmentLink.id == link_id)
+        if quota is not None:
+            claim = claim.where(RecruitmentLink.minted < quota)
+        if session.execute(claim.values(minted=RecruitmentLink.minted + 1)).rowcount != 1:
+            session.rollback()
+            raise ApiError(410, "study_full", "This study has all the participants it needs.")
+        number = _claim(session, Experiment.participants_made, experiment_id, 1) + 1
         participant = Participant(
-            experiment=experiment,
+            experiment_id=experiment_id,
             token=new_token(),
-            public_id=f"P{_next_public_number(session, experiment):04d}",
-            recruitment_link_id=link.id,
+            public_id=f"P{number:04d}",
+            recruitment_link_id=link_id,
             external_id=external_id,
             recruitment=recruitment,
             study_id=study_id,
@@ -152,7 +157,7 @@ def by_token(session: Session, token: str) -> Participant | None:
     """Return the participant whose personal token this is, or None."""
     if not token or len(token) > 64:
         return None
-    return session.scalar(sa.select(Participant).where(Participant.token == token))
+    return session.scalar(BY_TOKEN, {"token": token})
 
 
 def give_consent(session: Session, participant: Participant) -> None:
@@ -204,18 +209,17 @@ def start(
     participant_id = participant.id
 
     def attempt() -> Participant:
-        current = session.get(Participant, participant_id)
-        assert current is not None
+        # The start counter's lock orders concurrent starts of the experiment; read after it,
+        # the participant's state is the latest (a second tab sees the first one's start).
+        index = _claim(session, Experiment.sessions_started, experiment.id, 1)
+        current = session.execute(
+            sa.select(Participant)
+            .where(Participant.id == participant_id)
+            .execution_options(populate_existing=True)
+        ).scalar_one()
         if current.status in ("started", "completed"):
+            session.rollback()
             return current
-        index = (
-            session.scalar(
-                sa.select(sa.func.coalesce(sa.func.max(Participant.participant_index), -1)).where(
-                    Participant.experiment_id == experiment.id
-                )
-            )
-            + 1
-        )
         list_id = choose_list(definition.list_ids(), list_load(session, experiment, recent_minutes))
         seed = new_seed()
         plan = build_plan(definition, seed=seed, participant_index=index, list_id=list_id)
@@ -228,6 +232,8 @@ def start(
         current.demographics = clean
         current.user_agent = (user_agent or "")[:512] or None
         current.status = "started"
+        current.items = len(plan.items)
+        current.answered = 0
         current.started_at = now
         current.last_seen_at = now
         kinds = {b.id: b.kind for b in definition.spec.blocks}
@@ -269,22 +275,9 @@ def list_load(session: Session, experiment: Experiment, recent_minutes: int) -> 
 
 
 def progress(session: Session, participant: Participant) -> tuple[int, int]:
-    """Return (answered, total) over the participant's stored plan."""
-    total = (
-        session.scalar(
-            sa.select(sa.func.count())
-            .select_from(Presentation)
-            .where(Presentation.participant_id == participant.id)
-        )
-        or 0
-    )
-    answered = (
-        session.scalar(
-            sa.select(sa.func.count())
-            .select_from(Answer)
-            .join(Presentation)
-            .where(Presentation.participant_id == participant.id)
-        )
-        or 0
-    )
-    return int(answered), int(total)
+    """Return (answered, total) over the participant's stored plan.
+
+    Read from the participant's counters (kept exact by ``record_answer``); ``session`` is
+    not queried.
+    """
+    return participant.answered, participant.items
