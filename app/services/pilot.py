@@ -101,6 +101,7 @@ def preview_trial(
         seed=seed,
         list_id=list_id,
         block_order=[block_id],
+        items=1,  # the plan is this one trial
         choice_orders={k: list(v) for k, v in plan.choice_orders.items()},
         demographics={},
         consented_at=now,

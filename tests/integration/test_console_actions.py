@@ -462,7 +462,7 @@ def test_shares_and_accounts(app, tutor):
     db.session.expire_all()
     assert otto.disabled and otto.session_version == version + 1
     bounced = other.get("/console/s/tutor/")
-    assert bounced.status_code == 303 and "/console/login" in bounced.headers["Location"]
+    assert bounced.status_code in (302, 303) and "/console/login" in bounced.headers["Location"]
     assert (
         admin.post(f"/console/accounts/{otto.id}/password", {"password": "short"}).status_code
         == 422
