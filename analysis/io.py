@@ -13,6 +13,7 @@ from analysis.errors import AnalysisInputError
 from avlab_core.export_contract import (
     ANSWER_COLUMNS,
     ANSWER_KINDS,
+    CHECK_KINDS,
     COMPLETED_STATUSES,
     NUMERIC_COLUMNS,
     PAIRWISE_COLUMNS,
@@ -103,7 +104,7 @@ def validate_answers(raw: pd.DataFrame, definition: dict[str, Any] | None) -> pd
         raise AnalysisInputError(f"answers.csv lacks the column(s) {', '.join(missing)}")
     if raw.empty:
         raise AnalysisInputError("answers.csv has no answers: the study is empty")
-    df = raw.copy()
+    df = raw.loc[~raw["kind"].isin(CHECK_KINDS)].copy()  # hearing checks are not study data
     unknown_kinds = sorted(set(df["kind"].unique()) - set(ANSWER_KINDS))
     if unknown_kinds:
         raise AnalysisInputError(

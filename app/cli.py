@@ -122,6 +122,10 @@ def import_experiment(file: Path, owner: str | None) -> None:
     click.echo(
         f"{verb} {result.experiment.slug!r}: {result.clips} clips, {result.media_files} media files"
     )
+    for list_id, n in result.balance.items():
+        click.echo(f"list {list_id}: every {n} participant(s) complete the counterbalancing")
+    for warning in result.warnings:
+        click.echo(f"warning: {warning}", err=True)
 
 
 @main.command("make-participants")

@@ -148,7 +148,11 @@ def with_placeholder_media(text: str) -> str:
     definition = load_definition(text)
     yaml = YAML(typ="rt", pure=True)
     data = yaml.load(text)
-    data["media"] = {cid: {"video": f"media/{cid}.webm"} for cid in definition.clips}
+    data["media"] = {
+        cid: {"video": f"media/{cid}.webm"}
+        for cid, clip in definition.clips.items()
+        if not clip.generated  # the hearing check's sounds are avlab's own, kept as they are
+    }
     out = io.StringIO()
     yaml.dump(data, out)
     return out.getvalue()

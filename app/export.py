@@ -1,4 +1,5 @@
-"""The tidy export of DESIGN.md: answers.csv, participants.csv, experiment.yaml, manifest.json.
+"""The tidy export of DESIGN.md: answers.csv, participants.csv, events.csv, experiment.yaml,
+manifest.json.
 
 Deterministic (the same data give the same bytes, so archives can be checked by hash) and
 streamed (rows are written as they are read, so a million answers need little memory).
@@ -20,7 +21,7 @@ from typing import Any
 import sqlalchemy as sa
 from sqlalchemy.orm import Session
 
-from app.models import Answer, Experiment, Participant, Presentation
+from app.models import Answer, ClientEvent, Experiment, Participant, Presentation
 from app.services.definitions import definition_of
 from avlab_core import export_contract
 from avlab_core.definition import Definition, ExclusionRule, Trial
@@ -56,10 +57,26 @@ def _number(value: float | None) -> str:
     return "" if value is None else f"{round(value, 1):g}"
 
 
-def excluded_by(rules: Sequence[ExclusionRule], answer: Answer) -> str:
-    """Return the first exclusion rule this answer's playback log breaks, or ''."""
+@dataclass(frozen=True)
+class ParticipantChecks:
+    """What participant-level exclusion rules look at: failed catch trials, the hearing check."""
+
+    catch_failed: int = 0
+    hearing_check: str | None = None
+
+
+def excluded_by(
+    rules: Sequence[ExclusionRule], answer: Answer, checks: ParticipantChecks | None = None
+) -> str:
+    """Return the first exclusion rule this answer (or its participant) breaks, or ''."""
+    checks = checks or ParticipantChecks()
     for rule in rules:
+        limit = rule.max if rule.max is not None else float("inf")
         broken = {
+            "exposures_over": answer.exposures is not None and answer.exposures > limit,
+            "interrupted": answer.interrupted is True,
+            "catch_failed_over": checks.catch_failed > limit,
+            "hearing_check_failed": checks.hearing_check == "fail",
             "target_not_played_to_end": answer.played_to_end is False,
             "autoplay_blocked": answer.autoplay_blocked is True,
             "media_error": bool(answer.media_error),
@@ -75,15 +92,26 @@ def excluded_by(rules: Sequence[ExclusionRule], answer: Answer) -> str:
     return ""
 
 
+CATCH_TRIAL = "catch_trial"  # the `excluded` value of catch trials: checks, not study data
+
+
 def answer_row(
-    definition: Definition, slug: str, public_id: str, p: Presentation, a: Answer, trial: Trial
+    definition: Definition,
+    slug: str,
+    public_id: str,
+    p: Presentation,
+    a: Answer,
+    trial: Trial,
+    checks: ParticipantChecks | None = None,
 ) -> list[str]:
     """Return one answers.csv row."""
     block = definition.block(p.block)
     fields = kind_of(p.kind).export_fields(
         Context(trial=trial, block=block, first=p.first), a.response
     )
-    rules = definition.spec.exclusions if p.kind != "question" else ()
+    study_data = p.kind not in ("question", *export_contract.CHECK_KINDS)
+    rules = definition.spec.exclusions if study_data else ()
+    excluded = CATCH_TRIAL if trial.catch else excluded_by(rules, a, checks)
     return [
         slug,
         public_id,
@@ -101,8 +129,11 @@ def answer_row(
         _flag(a.played_to_end),
         "" if a.stalls is None else str(a.stalls),
         _flag(a.autoplay_blocked),
-        excluded_by(rules, a),
+        excluded,
+        "" if a.exposures is None else str(a.exposures),
+        _flag(a.interrupted),
         *(fields.get(c, "") for c in export_contract.PAIRWISE_COLUMNS),
+        *(fields.get(c, "") for c in export_contract.CHECK_COLUMNS),
     ]
 
 
@@ -120,6 +151,7 @@ def iter_answer_rows(
         .order_by(Participant.public_id, Presentation.seq)
         .execution_options(yield_per=2000)
     )
+    checks = participant_checks(session, experiment, definition)
     for public_id, presentation, answer in session.execute(query):
         yield answer_row(
             definition,
@@ -128,7 +160,76 @@ def iter_answer_rows(
             presentation,
             answer,
             trials[(presentation.block, presentation.trial)],
+            checks.get(public_id),
         )
+
+
+def participant_checks(
+    session: Session, experiment: Experiment, definition: Definition
+) -> dict[str, ParticipantChecks]:
+    """Return each participant's failed catch trials and hearing-check result."""
+    catch = {
+        (t.block, t.id): t.expected for ts in definition.trials.values() for t in ts if t.catch
+    }
+    failed: dict[str, int] = {}
+    if catch:
+        rows = session.execute(
+            sa.select(
+                Participant.public_id, Presentation.block, Presentation.trial, Answer.response
+            )
+            .join(Presentation, Presentation.participant_id == Participant.id)
+            .join(Answer, Answer.presentation_id == Presentation.id)
+            .where(
+                Participant.experiment_id == experiment.id,
+                Presentation.practice.is_(False),
+                Presentation.trial.in_({trial for _, trial in catch}),
+            )
+        )
+        for public_id, block, trial, response in rows:
+            if (block, trial) in catch and response != catch[(block, trial)]:
+                failed[public_id] = failed.get(public_id, 0) + 1
+    hearing = dict(
+        session.execute(
+            sa.select(Participant.public_id, Participant.hearing_check).where(
+                Participant.experiment_id == experiment.id
+            )
+        ).all()
+    )
+    return {
+        public_id: ParticipantChecks(failed.get(public_id, 0), result)
+        for public_id, result in hearing.items()
+    }
+
+
+def iter_event_rows(session: Session, experiment: Experiment) -> Iterator[list[str]]:
+    """Yield events.csv rows: every client event, by participant then in the order it happened."""
+    query = (
+        sa.select(ClientEvent, Participant.public_id, Presentation.block, Presentation.trial)
+        .join(Participant, Participant.id == ClientEvent.participant_id)
+        .outerjoin(
+            Presentation,
+            sa.and_(
+                Presentation.participant_id == ClientEvent.participant_id,
+                Presentation.seq == ClientEvent.seq,
+            ),
+        )
+        .where(Participant.experiment_id == experiment.id)
+        .order_by(
+            Participant.public_id,
+            sa.func.coalesce(ClientEvent.at, ClientEvent.created_at),
+            ClientEvent.id,
+        )
+        .execution_options(yield_per=2000)
+    )
+    for event, public_id, block, trial in session.execute(query):
+        yield [
+            public_id,
+            iso(event.at or event.created_at),
+            event.kind,
+            block or "",
+            trial or "",
+            json.dumps(event.detail, sort_keys=True, ensure_ascii=False) if event.detail else "",
+        ]
 
 
 def iter_participant_rows(session: Session, experiment: Experiment) -> Iterator[list[str]]:
@@ -139,7 +240,7 @@ def iter_participant_rows(session: Session, experiment: Experiment) -> Iterator[
         sa.select(Participant)
         .where(
             Participant.experiment_id == experiment.id,
-            Participant.status.in_(("started", "completed")),
+            Participant.status.in_(("started", "completed", "screened_out")),
         )
         .order_by(Participant.public_id)
     )
@@ -152,6 +253,7 @@ def iter_participant_rows(session: Session, experiment: Experiment) -> Iterator[
             iso(p.completed_at),
             p.status,
             p.list_id or "",
+            p.hearing_check or "",
         ]
 
 
@@ -199,6 +301,12 @@ def write_export(session: Session, experiment: Experiment, out_dir: Path) -> lis
         iter_participant_rows(session, experiment),
     )
     files.append(_describe(out_dir / "participants.csv", n))
+    n = _write_csv(
+        out_dir / "events.csv",
+        export_contract.EVENT_COLUMNS,
+        iter_event_rows(session, experiment),
+    )
+    files.append(_describe(out_dir / "events.csv", n))
     (out_dir / "experiment.yaml").write_text(experiment.definition_yaml, encoding="utf-8")
     files.append(_describe(out_dir / "experiment.yaml", None))
     manifest: dict[str, Any] = {

@@ -136,7 +136,8 @@ class RecruitmentLink(db.Model):
 class Participant(db.Model):
     """One participant's session: token, pseudonymous id, seed, list, state and demographics.
 
-    ``status`` goes invited -> consented -> started -> completed. ``public_id`` is the
+    ``status`` goes invited -> consented -> started -> completed, or -> screened_out when the
+    hearing check is failed with ``on_fail: screen_out``. ``public_id`` is the
     pseudonymous id of the export (never the token, a name or an e-mail).
     """
 
@@ -165,6 +166,8 @@ class Participant(db.Model):
     started_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
     completed_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
     last_seen_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    # The hearing check's result: "pass", "fail" or empty (no check, or not reached yet).
+    hearing_check: Mapped[str | None] = mapped_column(sa.String(8))
 
     experiment: Mapped[Experiment] = relationship(back_populates="participants")
     presentations: Mapped[list[Presentation]] = relationship(
@@ -185,7 +188,7 @@ class Presentation(db.Model):
     seq: Mapped[int]  # 0-based over the whole session
     block: Mapped[str] = mapped_column(sa.String(128))
     trial: Mapped[str] = mapped_column(sa.String(128))
-    kind: Mapped[str] = mapped_column(sa.String(16))  # forced_choice | pairwise | question
+    kind: Mapped[str] = mapped_column(sa.String(16))  # a kind of avlab_core.kinds
     position: Mapped[int]  # 0-based within the block (practice counted on its own)
     practice: Mapped[bool] = mapped_column(default=False)
     first: Mapped[str | None] = mapped_column(sa.String(128))  # pairwise: stimulus shown first
@@ -214,6 +217,10 @@ class Answer(db.Model):
     autoplay_blocked: Mapped[bool | None]
     media_error: Mapped[str | None] = mapped_column(sa.String(256))
     playback: Mapped[dict[str, Any] | None] = mapped_column(sa.JSON)  # the full client log
+    # How many times the target began to play before the answer (every page load and replay).
+    exposures: Mapped[int | None]
+    # True when the page was reloaded or resumed while this trial was under way.
+    interrupted: Mapped[bool | None]
 
     presentation: Mapped[Presentation] = relationship(back_populates="answer")
 
@@ -228,6 +235,11 @@ class ClientEvent(db.Model):
     kind: Mapped[str] = mapped_column(sa.String(32))
     detail: Mapped[dict[str, Any] | None] = mapped_column(sa.JSON)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    # When it happened (the browser's time moved onto the server's clock); events queued
+    # offline arrive later than they happened.
+    at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    # The browser's key for the event: a retried event is stored once.
+    key: Mapped[str | None] = mapped_column(sa.String(64), unique=True)
 
 
 class AuditEntry(db.Model):

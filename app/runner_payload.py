@@ -18,28 +18,16 @@ from app.services.definitions import definition_of
 from avlab_core.definition import (
     Definition,
     ForcedChoiceBlock,
+    HeadphoneCheckBlock,
     PairwiseBlock,
-    Question,
     QuestionnaireBlock,
     Trial,
 )
+from avlab_core.kinds import Context, kind_of, question_doc
+
+__all__ = ["question_doc", "runner_document"]
 
 MediaUrl = Callable[[MediaFile], str]
-
-
-def question_doc(q: Question) -> dict[str, Any]:
-    """Return what the browser needs to ask a question."""
-    return {
-        "id": q.id,
-        "type": q.type,
-        "text": q.text,
-        "required": q.required,
-        "options": [{"id": o.id, "label": o.label} for o in q.options],
-        "min": q.min,
-        "max": q.max,
-        "min_label": q.min_label,
-        "max_label": q.max_label,
-    }
 
 
 def _block_doc(definition: Definition, block_id: str, participant: Participant) -> dict[str, Any]:
@@ -64,8 +52,14 @@ def _block_doc(definition: Definition, block_id: str, participant: Participant) 
         doc["prompt"] = block.prompt
         doc["answer"] = block.answer.model_dump()
         doc["count"] = sum(1 for t in definition.trials[block.id] if not t.practice)
+        doc["breaks"] = block.breaks.every if block.breaks else None
+    if isinstance(block, ForcedChoiceBlock):
+        doc["feedback"] = block.feedback is not None
     if isinstance(block, QuestionnaireBlock):
         doc["count"] = len(block.questions)
+    if isinstance(block, HeadphoneCheckBlock):
+        doc["count"] = block.trials * len(block.tests)
+        doc["attempts"] = block.attempts
     return doc
 
 
@@ -91,7 +85,12 @@ def _sequence(
 
 
 def _item_doc(
-    p: Presentation, trial: Trial, clips: dict[str, ClipRecord], media_url: MediaUrl, answered: bool
+    p: Presentation,
+    trial: Trial,
+    definition: Definition,
+    clips: dict[str, ClipRecord],
+    media_url: MediaUrl,
+    answered: bool,
 ) -> dict[str, Any]:
     doc: dict[str, Any] = {
         "seq": p.seq,
@@ -101,18 +100,8 @@ def _item_doc(
         "practice": p.practice,
         "answered": answered,
     }
-    if p.kind == "forced_choice":
-        doc["clips"] = _sequence([*trial.context, trial.target or ""], clips, media_url)
-    elif p.kind == "pairwise":
-        by_id = {s.id: s for s in trial.stimuli}
-        first = by_id.get(p.first or "", trial.stimuli[0])
-        second = trial.stimuli[1] if first is trial.stimuli[0] else trial.stimuli[0]
-        doc["sides"] = [
-            {"side": side, "clips": _sequence([*s.context, s.target], clips, media_url)}
-            for side, s in (("A", first), ("B", second))
-        ]
-    elif trial.question is not None:
-        doc["question"] = question_doc(trial.question)
+    ctx = Context(trial=trial, block=definition.block(p.block), first=p.first)
+    doc.update(kind_of(p.kind).show(ctx, lambda ids: _sequence(ids, clips, media_url)))
     return doc
 
 
@@ -134,7 +123,9 @@ def runner_document(
         .order_by(Presentation.seq)
     ).all()
     items = [
-        _item_doc(p, definition.trial(p.block, p.trial), clips, media_url, aid is not None)
+        _item_doc(
+            p, definition.trial(p.block, p.trial), definition, clips, media_url, aid is not None
+        )
         for p, aid in rows
     ]
     answered = sum(1 for i in items if i["answered"])
@@ -155,4 +146,14 @@ def runner_document(
         }
         if participant.status == "completed"
         else None,
+        # Shown when a requirement is not met or the hearing check screened the participant out.
+        "screen_out": spec_screen_out(definition),
+        "requirements": definition.spec.requirements.model_dump(),
+        "head_name": definition.spec.head_name,
+        "hearing_check": participant.hearing_check,
     }
+
+
+def spec_screen_out(definition: Definition) -> dict[str, Any]:
+    """Return the screen-out message, code and redirect of a study."""
+    return definition.spec.screen_out.model_dump()

@@ -24,34 +24,60 @@ ANSWER_COLUMNS = (
     "answered_at",
 )
 PLAYBACK_COLUMNS = ("onset_lag_ms", "played_to_end", "stalls", "autoplay_blocked", "excluded")
+# After the playback log: how often the target began to play before the answer, and whether a
+# reload or resume happened during the trial.
+INTERRUPTION_COLUMNS = ("exposures", "interrupted")
 PAIRWISE_COLUMNS = ("pair", "first", "chosen", "chosen_condition")
+# Trials with an expected answer (catch trials, hearing-check trials, practice with feedback):
+# ``catch`` is true on catch trials, ``correct`` says whether the answer was the expected one.
+CHECK_COLUMNS = ("catch", "correct")
 # Columns whose values are numbers (read as such by the analysis).
-NUMERIC_COLUMNS = ("position", "rt_ms", "replays", "onset_lag_ms", "stalls")
-# The kinds of row answers.csv can hold (a kind's name is the block kind's).
-ANSWER_KINDS = ("forced_choice", "pairwise", "question")
+NUMERIC_COLUMNS = ("position", "rt_ms", "replays", "onset_lag_ms", "stalls", "exposures")
+# The kinds of row answers.csv can hold (``avlab_core.kinds.KINDS``; a test keeps them equal).
+ANSWER_KINDS = ("forced_choice", "pairwise", "question", "headphone_check")
+# Kinds whose rows are checks of the participant, not data of the study: the analysis skips them.
+CHECK_KINDS = ("headphone_check",)
 
 # participants.csv: ``participant``, the demographic answers by question id, then these.
 PARTICIPANT_TAIL = ("started_at", "completed_at", "status", "list")
+# After the tail: the hearing check's result (``pass``, ``fail``, or empty).
+HEARING_COLUMNS = ("hearing_check",)
 # Statuses that count as a completed session (other tools' exports spell it differently).
 COMPLETED_STATUSES = frozenset({"completed", "complete", "finished", "done"})
 
 # Client events the browser reports outside answers (the events of events.csv).
 EVENT_KINDS = (
+    "reload",  # the page was loaded again while the session was under way
+    "back",  # the participant came back with the browser's Back/Forward buttons
+    "resumed",  # the runner resumed a session with answers already stored
+    "visibility",  # the tab was hidden or shown again (detail.state)
+    "fullscreen_exit",
+    "second_tab",  # this tab refused to run because another tab has the session
+    "offline",
+    "online",
     "media_error",
     "media_retry",
     "autoplay_blocked",
-    "visibility",
-    "offline",
-    "online",
-    "resumed",
+    "partial_play",  # a trial's target began to play on an earlier page load, unanswered
+    "break",  # a pause screen between trials (detail.seconds)
+    "requirements_not_met",  # detail.failed: which requirement the device did not meet
 )
+# events.csv: one row per client event, in the order they happened.
+EVENT_COLUMNS = ("participant", "at", "kind", "block", "trial", "detail")
 
 
 def answer_columns(factor_names: Sequence[str]) -> list[str]:
     """Return the header of answers.csv for a study with these factors, in contract order."""
-    return [*ANSWER_COLUMNS, *factor_names, *PLAYBACK_COLUMNS, *PAIRWISE_COLUMNS]
+    return [
+        *ANSWER_COLUMNS,
+        *factor_names,
+        *PLAYBACK_COLUMNS,
+        *INTERRUPTION_COLUMNS,
+        *PAIRWISE_COLUMNS,
+        *CHECK_COLUMNS,
+    ]
 
 
 def participant_columns(demographic_ids: Sequence[str]) -> list[str]:
     """Return the header of participants.csv for a study with these demographic questions."""
-    return ["participant", *demographic_ids, *PARTICIPANT_TAIL]
+    return ["participant", *demographic_ids, *PARTICIPANT_TAIL, *HEARING_COLUMNS]

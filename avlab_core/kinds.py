@@ -1,15 +1,25 @@
-"""Trial kinds: what each records and how an answer to it is checked.
+"""Trial kinds, each one declaration: what it shows, records, validates, exports, simulates.
 
-One entry per kind, with the same name in the YAML (block kind), here, in
-``static/js/kinds/<kind>.js``, in the database (``presentation.kind``) and in the export's
-``kind`` column. A new kind is one class here, one JS module and one registry entry.
+One class per kind, with the same name in the YAML (``block_kind``), here, in
+``static/js/kinds/<kind>.js`` (which exports ``name`` and is registered under it in
+``static/js/runner.js``), in the database (``presentation.kind``) and in the export's ``kind``
+column; ``tests/unit/test_kind_parity.py`` checks that both sides list the same kinds. A kind
+declares:
+
+- ``show``: the trial as the browser gets it (clip URLs, sides; never ids or levels);
+- ``records``: the answer fields its JS module sends;
+- ``normalise``: the check of an answer, returning it as stored;
+- ``export_fields``: its extra answers.csv columns;
+- ``simulate``: an answer a participant could give.
+
+Every "which kind is this" question in app code goes through ``kind_of(name)``.
 Pure: no Flask, no database.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -17,9 +27,11 @@ import numpy as np
 
 from avlab_core.definition import (
     ForcedChoiceBlock,
+    HeadphoneCheckBlock,
     PairwiseBlock,
     Question,
     QuestionnaireBlock,
+    Stimulus,
     Trial,
 )
 
@@ -35,15 +47,39 @@ class Context:
     """What a kind needs to judge an answer: the trial, its block and the stored plan item."""
 
     trial: Trial
-    block: ForcedChoiceBlock | PairwiseBlock | QuestionnaireBlock
+    block: ForcedChoiceBlock | PairwiseBlock | QuestionnaireBlock | HeadphoneCheckBlock
     first: str | None = None  # pairwise: the stimulus shown first
 
 
+# The answer fields every kind's JS module sends (the body of POST /api/answers).
+COMMON_RECORDS = ("response", "rt_ms", "replays", "timed_out", "presented_at", "answered_at")
+PLAYBACK_RECORDS = ("playback", "exposures", "interrupted")
+
+# Given by the app: clip ids -> the browser's clip documents (URLs), the last marked target.
+ClipSequence = Callable[[list[str]], list[dict[str, Any]]]
+
+
+def ab_sides(trial: Trial, first: str | None) -> tuple[Stimulus, Stimulus]:
+    """Return a pair's stimuli as (A, B): A is the one shown first, B the other.
+
+    The one A/B function: storing (``A``/``B`` -> stimulus id), showing (the runner's sides)
+    and exporting (``first``) all use it. An unknown ``first`` falls back to definition order.
+    """
+    a, b = trial.stimuli
+    return (b, a) if first == b.id else (a, b)
+
+
 class Kind:
-    """Base of the kinds; subclasses set ``name`` and implement the two methods."""
+    """Base of the kinds; subclasses set ``name`` and implement what they need."""
 
     name: ClassVar[str]
+    block_kind: ClassVar[str]  # the YAML block kind whose items are of this kind
     plays_media: ClassVar[bool] = True  # False: no playback log is kept for its answers
+    records: ClassVar[tuple[str, ...]] = COMMON_RECORDS + PLAYBACK_RECORDS
+
+    def show(self, ctx: Context, sequence: ClipSequence) -> dict[str, Any]:
+        """Return what the browser needs to present this trial (added to the item document)."""
+        return {"clips": sequence([*ctx.trial.context, ctx.trial.target or ""])}
 
     def normalise(self, ctx: Context, response: Any) -> str:
         """Return the response as stored, or raise AnswerInvalid naming the problem."""
@@ -55,13 +91,30 @@ class Kind:
 
     def export_fields(self, ctx: Context, stored: str | None) -> dict[str, str]:
         """Return the kind's extra export columns for one answer (empty for most kinds)."""
+        return _checked(ctx.trial, stored)
+
+
+def _checked(trial: Trial, stored: str | None) -> dict[str, str]:
+    """Return the ``catch`` and ``correct`` columns of a trial with an expected answer."""
+    if trial.expected is None:
         return {}
+    return {
+        "catch": "true" if trial.catch else "",
+        "correct": "" if stored is None else ("true" if stored == trial.expected else "false"),
+    }
 
 
 class ForcedChoice(Kind):
     """Choose one of the block's labels."""
 
     name = "forced_choice"
+    block_kind = "forced_choice"
+
+    def show(self, ctx: Context, sequence: ClipSequence) -> dict[str, Any]:
+        doc = super().show(ctx, sequence)
+        if ctx.trial.practice and ctx.trial.expected is not None:
+            doc["expected"] = ctx.trial.expected  # practice feedback; never for test trials
+        return doc
 
     def normalise(self, ctx: Context, response: Any) -> str:
         assert isinstance(ctx.block, ForcedChoiceBlock)
@@ -79,28 +132,32 @@ class Pairwise(Kind):
     """Say which of two stimuli is preferred: ``A`` (shown first) or ``B``."""
 
     name = "pairwise"
+    block_kind = "pairwise"
 
-    def _sides(self, ctx: Context) -> tuple[str, str]:
-        ids = [s.id for s in ctx.trial.stimuli]
-        first = ctx.first if ctx.first in ids else ids[0]
-        second = ids[1] if first == ids[0] else ids[0]
-        return first, second
+    def show(self, ctx: Context, sequence: ClipSequence) -> dict[str, Any]:
+        sides = ab_sides(ctx.trial, ctx.first)
+        return {
+            "sides": [
+                {"side": side, "clips": sequence([*s.context, s.target])}
+                for side, s in zip("AB", sides, strict=True)
+            ]
+        }
 
     def normalise(self, ctx: Context, response: Any) -> str:
         if response not in ("A", "B"):
             raise AnswerInvalid(f"response must be 'A' or 'B', not {response!r}")
-        first, second = self._sides(ctx)
-        return first if response == "A" else second
+        a, b = ab_sides(ctx.trial, ctx.first)
+        return a.id if response == "A" else b.id
 
     def simulate(self, ctx: Context, rng: np.random.Generator) -> Any:
         return "A" if rng.random() < 0.5 else "B"
 
     def export_fields(self, ctx: Context, stored: str | None) -> dict[str, str]:
-        first, _ = self._sides(ctx)
+        first, _ = ab_sides(ctx.trial, ctx.first)
         condition = {s.id: s.condition for s in ctx.trial.stimuli}
         return {
             "pair": ctx.trial.id,
-            "first": first,
+            "first": first.id,
             "chosen": stored or "",
             "chosen_condition": condition.get(stored or "", ""),
         }
@@ -110,7 +167,13 @@ class QuestionKind(Kind):
     """One item of a questionnaire block."""
 
     name = "question"
+    block_kind = "questionnaire"
     plays_media = False
+    records = COMMON_RECORDS
+
+    def show(self, ctx: Context, sequence: ClipSequence) -> dict[str, Any]:
+        assert ctx.trial.question is not None
+        return {"question": question_doc(ctx.trial.question)}
 
     def normalise(self, ctx: Context, response: Any) -> str:
         question = ctx.trial.question
@@ -121,6 +184,56 @@ class QuestionKind(Kind):
         question = ctx.trial.question
         assert question is not None
         return simulate_question_answer(question, rng)
+
+
+CALIBRATED = "confirmed"
+
+
+class HeadphoneCheck(Kind):
+    """A hearing-check trial: the calibration (confirm the volume) or a three-interval choice."""
+
+    name = "headphone_check"
+    block_kind = "headphone_check"
+
+    def show(self, ctx: Context, sequence: ClipSequence) -> dict[str, Any]:
+        trial = ctx.trial
+        doc = {"clips": sequence([trial.target or ""]), "step": "calibration"}
+        if trial.attempt is not None:
+            assert isinstance(ctx.block, HeadphoneCheckBlock)
+            doc.update(step=trial.levels["test"], attempt=trial.attempt)
+        return doc
+
+    def normalise(self, ctx: Context, response: Any) -> str:
+        if ctx.trial.attempt is None:
+            if response != CALIBRATED:
+                raise AnswerInvalid(f"the calibration is answered {CALIBRATED!r}, not {response!r}")
+            return CALIBRATED
+        if response not in ("1", "2", "3"):
+            raise AnswerInvalid(f"response must be the interval '1', '2' or '3', not {response!r}")
+        return str(response)
+
+    def simulate(self, ctx: Context, rng: np.random.Generator) -> Any:
+        if ctx.trial.attempt is None:
+            return CALIBRATED
+        # A listener on headphones: right 9 times in 10.
+        if ctx.trial.expected is not None and rng.random() < 0.9:
+            return ctx.trial.expected
+        return str(int(rng.integers(1, 4)))
+
+
+def question_doc(q: Question) -> dict[str, Any]:
+    """Return what the browser needs to ask a question (also the demographics page's)."""
+    return {
+        "id": q.id,
+        "type": q.type,
+        "text": q.text,
+        "required": q.required,
+        "options": [{"id": o.id, "label": o.label} for o in q.options],
+        "min": q.min,
+        "max": q.max,
+        "min_label": q.min_label,
+        "max_label": q.max_label,
+    }
 
 
 def normalise_question_answer(question: Question, response: Any) -> str:
@@ -186,9 +299,19 @@ def simulate_question_answer(question: Question, rng: np.random.Generator) -> An
     return "simulated answer"
 
 
-KINDS: Mapping[str, Kind] = {k.name: k for k in (ForcedChoice(), Pairwise(), QuestionKind())}
+KINDS: Mapping[str, Kind] = {
+    k.name: k for k in (ForcedChoice(), Pairwise(), QuestionKind(), HeadphoneCheck())
+}
 
 
 def kind_of(name: str) -> Kind:
     """Return the registered kind (KeyError for an unknown name)."""
     return KINDS[name]
+
+
+def kind_of_block(block_kind: str) -> Kind:
+    """Return the kind of the items of a block of this YAML kind (KeyError if none)."""
+    for kind in KINDS.values():
+        if kind.block_kind == block_kind:
+            return kind
+    raise KeyError(block_kind)

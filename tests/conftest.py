@@ -157,22 +157,50 @@ def client(app: Flask) -> FlaskClient:
     return app.test_client()
 
 
-@pytest.fixture(scope="session")
-def tutor_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The tutor study's design with short, real placeholder videos (made once per run).
-
-    The blocks, trials and randomisation are the shipped definition's; only ``media`` is
-    replaced, so that a browser run of all 54 items takes about a minute, not ten.
-    """
+def _tutor_folder(folder: Path, *, hearing_check: bool) -> Path:
     from app.demo import make_placeholder_media, with_placeholder_media
     from avlab_core.definition import load_definition
 
-    folder = tmp_path_factory.mktemp("tutor")
     text = with_placeholder_media(TUTOR_DEFINITION.read_text(encoding="utf-8"))
+    if not hearing_check:
+        text = without_block(text, "hearing")
     (folder / "experiment.yaml").write_text(text, encoding="utf-8")
     definition = load_definition(text)
     make_placeholder_media(definition, folder, context_seconds=0.2, target_seconds=0.4)
     return folder
+
+
+def without_block(text: str, block_id: str) -> str:
+    """Return a definition text with one block removed (everything else as written)."""
+    import io
+
+    from ruamel.yaml import YAML
+
+    yaml = YAML(typ="rt", pure=True)
+    data = yaml.load(text)
+    data["blocks"] = [b for b in data["blocks"] if b["id"] != block_id]
+    out = io.StringIO()
+    yaml.dump(data, out)
+    return out.getvalue()
+
+
+@pytest.fixture(scope="session")
+def tutor_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tutor study's tests with short, real placeholder videos (made once per run).
+
+    Test 1, Test 2 and the exit questions are the shipped definition's, as are the trials and
+    randomisation; ``media`` is replaced, so that a browser run of all 54 items takes about a
+    minute, not ten. The hearing check is left out here, so that the API and export tests
+    count the study's own items; ``tutor_full_dir`` keeps it (tests/e2e, tests/integration/
+    test_hearing_check.py).
+    """
+    return _tutor_folder(tmp_path_factory.mktemp("tutor"), hearing_check=False)
+
+
+@pytest.fixture(scope="session")
+def tutor_full_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The shipped tutor study as it is, hearing check included, with placeholder videos."""
+    return _tutor_folder(tmp_path_factory.mktemp("tutor-full"), hearing_check=True)
 
 
 @pytest.fixture
@@ -197,6 +225,12 @@ def tutor(app: Flask, tutor_dir: Path, owner: Any) -> Any:
     ).experiment
 
 
+# The target's log of a clip that played to its end (the evidence `played_to_end` needs).
+PLAYED_EVENTS = [
+    {"t": 100.0, "type": "play_request"},
+    {"t": 112.0, "type": "playing"},
+    {"t": 512.0, "type": "ended"},
+]
 DEMOGRAPHICS = {"age": "27", "gender": "female", "native_language": "svenska"}
 
 
@@ -258,22 +292,52 @@ class ParticipantActions:
                 "played_to_end": True,
                 "stalls": 0,
                 "autoplay_blocked": False,
+                "events": PLAYED_EVENTS,
             },
             **fields,
         }
         return self.client.post("/api/answers", json=body, headers={"X-Avlab-Token": token})
 
     def complete(self, token: str, choose: Any = None) -> dict[str, Any]:
-        """Answer every item of the session with a valid response; return the last reply."""
-        doc = self.session(token)
+        """Answer every item of the session with a valid response; return the last reply.
+
+        The hearing check is passed on its first attempt (the plan then drops the second).
+        """
         last: dict[str, Any] = {}
-        for item in doc["items"]:
-            if item["answered"]:
-                continue
-            reply = self.answer(token, item["seq"], valid_response(doc, item, choose))
+        while True:
+            doc = self.session(token)
+            item = next((i for i in doc["items"] if not i["answered"]), None)
+            if item is None:
+                return last
+            if item["kind"] == "headphone_check" and choose is None:
+                response = hearing_answer(token, item["seq"])
+            else:
+                response = valid_response(doc, item, choose)
+            reply = self.answer(token, item["seq"], response)
             assert reply.status_code == 201, reply.get_json()
             last = reply.get_json()
-        return last
+            if last["status"] != "started":
+                return last
+
+
+def hearing_answer(token: str, seq: int, *, right: bool = True) -> str:
+    """Return the right (or a wrong) answer to a hearing-check item, read from the plan."""
+    import sqlalchemy as sa
+
+    from app.extensions import db
+    from app.models import Participant, Presentation
+    from app.services.definitions import definition_of
+
+    participant = db.session.scalar(sa.select(Participant).where(Participant.token == token))
+    presentation = db.session.scalar(
+        sa.select(Presentation).where(
+            Presentation.participant_id == participant.id, Presentation.seq == seq
+        )
+    )
+    trial = definition_of(participant.experiment).trial(presentation.block, presentation.trial)
+    if trial.expected is None:
+        return "confirmed"
+    return trial.expected if right else str(int(trial.expected) % 3 + 1)
 
 
 def valid_response(doc: dict[str, Any], item: dict[str, Any], choose: Any = None) -> Any:
@@ -288,6 +352,8 @@ def valid_response(doc: dict[str, Any], item: dict[str, Any], choose: Any = None
         return block["choices"][0]["id"]
     if item["kind"] == "pairwise":
         return "A"
+    if item["kind"] == "headphone_check":
+        return "confirmed" if item["step"] == "calibration" else "1"
     question = item["question"]
     return {
         "yes_no": "yes",

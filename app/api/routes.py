@@ -65,7 +65,7 @@ def media_url(media: MediaFile) -> str:
 def session_state() -> Response:
     """Return the runner's document: blocks, the stored plan, what is answered."""
     participant = _participant()
-    if participant.status not in ("started", "completed"):
+    if participant.status not in ("started", "completed", "screened_out"):
         raise ApiError(409, "not_started", "consent and the questions come first")
     return jsonify(runner_document(db.session, participant, media_url))
 
@@ -89,6 +89,7 @@ def post_answer() -> tuple[Response, int]:
         "total": recorded.total,
         "completed": recorded.completed,
         "completion": completion,
+        "status": participant.status,
     }
     return jsonify(body), 201 if recorded.created else 200
 

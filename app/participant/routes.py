@@ -74,6 +74,8 @@ def landing(token: str) -> Response:
         page = render_template(
             "participant/run.html", p=participant, spec=spec, strings=catalogue(spec.language)
         )
+    elif participant.status == "screened_out":
+        page = render_template("participant/screen_out.html", p=participant, spec=spec)
     else:
         page = render_template(
             "participant/complete.html", p=participant, spec=spec, completion=spec.completion

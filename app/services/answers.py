@@ -15,6 +15,7 @@ from sqlalchemy.orm import Session
 from app.errors import ApiError
 from app.models import Answer, ClientEvent, Participant, Presentation, utcnow
 from app.services.definitions import definition_of
+from app.services.hearing import settle_attempt
 from app.services.participants import progress
 from avlab_core.export_contract import EVENT_KINDS
 from avlab_core.kinds import AnswerInvalid, Context, kind_of
@@ -138,8 +139,10 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
         raise ApiError(
             409, "already_answered", f"trial number {seq} already has an answer (from another tab?)"
         ) from None
+    if presentation.kind == "headphone_check":
+        settle_attempt(session, participant, presentation)
     answered, total = progress(session, participant)
-    completed = answered >= total
+    completed = answered >= total and participant.status == "started"
     if completed:
         participant.status = "completed"
         participant.completed_at = utcnow()
@@ -192,6 +195,10 @@ def _build_answer(
     media_error = playback.get("media_error")
     if media_error is not None and not isinstance(media_error, str):
         raise ApiError(422, "invalid_answer", "playback.media_error must be text")
+    interrupted = payload.get("interrupted")
+    if interrupted is not None and not isinstance(interrupted, bool):
+        raise ApiError(422, "invalid_answer", "interrupted must be true or false")
+    plays_media = kind_of(presentation.kind).plays_media
     return Answer(
         presentation=presentation,
         idempotency_key=key,
@@ -203,12 +210,32 @@ def _build_answer(
         answered_at=answered_at + offset if answered_at else received,
         received_at=received,
         onset_lag_ms=_number(playback, "onset_lag_ms", low=-1e5, high=MAX_RT_MS),
-        played_to_end=_flag(playback, "played_to_end"),
+        played_to_end=_played_to_end(playback),
         stalls=_number(playback, "stalls", low=0, high=10**6, integer=True),
         autoplay_blocked=_flag(playback, "autoplay_blocked"),
         media_error=media_error[:256] if media_error else None,
         playback=_bounded_log(playback),
+        exposures=_number(payload, "exposures", low=0, high=10**6, integer=True)
+        if plays_media
+        else None,
+        interrupted=bool(interrupted) if plays_media else None,
     )
+
+
+def _played_to_end(playback: dict[str, Any]) -> bool | None:
+    """Return the claim ``played_to_end`` only when the log holds its evidence.
+
+    The evidence is the target's ``ended`` event in the playback log: an answer given while
+    offline or after a failed load that claims an end it never logged is stored as false.
+    """
+    claimed = _flag(playback, "played_to_end")
+    if claimed:
+        events = playback.get("events")
+        ended = isinstance(events, list) and any(
+            isinstance(e, dict) and e.get("type") == "ended" for e in events
+        )
+        return ended
+    return claimed
 
 
 def _clock_offset(payload: dict[str, Any], received: datetime) -> timedelta:
@@ -230,7 +257,12 @@ def _bounded_log(playback: dict[str, Any]) -> dict[str, Any]:
 
 
 def record_event(session: Session, participant: Participant, payload: Any) -> ClientEvent:
-    """Store a problem the browser reports (a clip that failed to play after retries...)."""
+    """Store something the browser reports outside an answer (an interruption, a media error).
+
+    An event carrying a ``key`` is stored once however often it is sent (the runner queues
+    events like answers and retries them); ``at`` is moved onto the server's clock with
+    ``sent_at`` as for answers.
+    """
     if not isinstance(payload, dict):
         raise ApiError(400, "bad_request", "the body must be a JSON object")
     kind = payload.get("kind")
@@ -240,8 +272,31 @@ def record_event(session: Session, participant: Participant, payload: Any) -> Cl
     detail = payload.get("detail")
     if detail is not None and not isinstance(detail, dict):
         raise ApiError(422, "invalid_event", "detail must be an object")
-    event = ClientEvent(participant_id=participant.id, seq=seq, kind=kind, detail=detail)
-    participant.last_seen_at = utcnow()
+    key = payload.get("key")
+    if key is not None and (not isinstance(key, str) or not KEY_PATTERN.match(key)):
+        raise ApiError(422, "invalid_event", "key must be 8 to 64 letters, digits, '-' or '_'")
+    if key is not None:
+        seen = session.scalar(sa.select(ClientEvent).where(ClientEvent.key == key))
+        if seen is not None:
+            return seen
+    received = utcnow()
+    at = _parse_time(payload.get("at"), "at")
+    event = ClientEvent(
+        participant_id=participant.id,
+        seq=seq,
+        kind=kind,
+        detail=detail,
+        key=key,
+        at=(at + _clock_offset(payload, received)) if at else received,
+    )
+    participant.last_seen_at = received
     session.add(event)
-    session.commit()
+    try:
+        session.commit()
+    except IntegrityError:
+        session.rollback()  # the same key won a race: the first copy is the event
+        raced = session.scalar(sa.select(ClientEvent).where(ClientEvent.key == key))
+        if raced is None:
+            raise
+        return raced
     return event

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,7 +13,9 @@ from sqlalchemy.orm import Session
 from app.media import MediaError, MediaStore, StoredFile, mux
 from app.models import ClipRecord, Experiment, MediaFile, Participant, User, utcnow
 from app.services.definitions import text_sha256
+from avlab_core import hearing
 from avlab_core.definition import Clip, Definition, DefinitionError, Issue, load_definition
+from avlab_core.design import participants_for_balance
 
 
 class ImportRefused(ValueError):
@@ -27,6 +30,9 @@ class ImportResult:
     created: bool
     clips: int
     media_files: int
+    # Per list: how many participants complete the crossed counterbalancing.
+    balance: dict[str, int]
+    warnings: list[str]
 
 
 def import_experiment(
@@ -80,7 +86,56 @@ def import_experiment(
             )
         )
     session.commit()
-    return ImportResult(experiment, existing is None, len(stored), len(media_rows))
+    warnings = duration_warnings(
+        definition,
+        {m.sha256: m.duration_s for m in media_rows.values()},
+        {c: f["play"].sha256 for c, f in stored.items()},
+    )
+    return ImportResult(
+        experiment,
+        existing is None,
+        len(stored),
+        len(media_rows),
+        participants_for_balance(definition),
+        warnings,
+    )
+
+
+def duration_warnings(
+    definition: Definition, durations: dict[str, float | None], clip_files: dict[str, str]
+) -> list[str]:
+    """Warn when the media of one participant's session add up to more than the consent says.
+
+    The consent's first "N minutes" (or "N minuter") is the stated duration; the estimate is
+    every clip each trial plays once, for the longest list.
+    """
+    stated = stated_minutes(definition.spec.consent)
+    if stated is None:
+        return []
+    longest = 0.0
+    for list_id in definition.list_ids():
+        seconds = 0.0
+        for block_id in definition.blocks_of_list(list_id):
+            block = definition.block(block_id)
+            attempts = getattr(block, "attempts", 1)
+            for trial in definition.trials[block_id]:
+                if trial.attempt is not None and trial.attempt > 1 and attempts > 1:
+                    continue  # later hearing-check attempts are only for those who need them
+                for clip_id in definition.clips_of(trial):
+                    seconds += durations.get(clip_files.get(clip_id, ""), None) or 0.0
+        longest = max(longest, seconds)
+    if longest / 60 > stated:
+        return [
+            f"the media of one session play for {longest / 60:.1f} minutes, more than the "
+            f"{stated:g} minutes the consent states (answering time comes on top)"
+        ]
+    return []
+
+
+def stated_minutes(consent: str) -> float | None:
+    """Return the duration the consent text states in minutes ("20 minutes", "20 minuter")."""
+    match = re.search(r"(\d+(?:[.,]\d+)?)\s*(?:min\b|minut)", consent, re.IGNORECASE)
+    return float(match.group(1).replace(",", ".")) if match else None
 
 
 def check_plannable(definition: Definition) -> None:
@@ -128,6 +183,9 @@ def _store_clips(
     checked: dict[str, dict[str, Path]] = {}
     for clip_id in _used_clips(definition):
         clip = definition.clips[clip_id]
+        if clip.generated:
+            checked[clip_id] = {"audio": _render_generated(clip, tmp)}
+            continue
         paths = _clip_paths(clip, base)
         missing = [f"{role} file {p}" for role, p in paths.items() if not p.is_file()]
         if missing:
@@ -156,6 +214,18 @@ def _store_clips(
     if issues:
         raise DefinitionError(issues)
     return stored
+
+
+def _render_generated(clip: Clip, tmp: Path) -> Path:
+    """Write a sound avlab generates (the hearing check's) as a WAV file; return its path."""
+    assert clip.generated is not None
+    what, seed = clip.generated
+    samples = (
+        hearing.calibration(seed) if what == "calibration" else hearing.render(what, seed).samples
+    )
+    path = tmp / f"{clip.id}.wav"
+    path.write_bytes(hearing.wav_bytes(samples))
+    return path
 
 
 def _clip_paths(clip: Clip, base: Path) -> dict[str, Path]:

@@ -15,7 +15,7 @@ from app.errors import ApiError
 from app.models import Answer, Experiment, Participant, Presentation, RecruitmentLink, utcnow
 from app.services.definitions import definition_of
 from avlab_core.design import build_plan, choose_list, new_seed
-from avlab_core.kinds import AnswerInvalid, normalise_question_answer
+from avlab_core.kinds import AnswerInvalid, kind_of_block, normalise_question_answer
 
 TOKEN_BYTES = 24  # 192 bits from the OS's CSPRNG: guessing a link is hopeless
 T = TypeVar("T")
@@ -223,7 +223,7 @@ def start(
                 seq=seq,
                 block=item.block,
                 trial=item.trial,
-                kind="question" if kinds[item.block] == "questionnaire" else kinds[item.block],
+                kind=kind_of_block(kinds[item.block]).name,
                 position=item.position,
                 practice=item.practice,
                 first=item.first,

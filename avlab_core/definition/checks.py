@@ -11,11 +11,14 @@ from avlab_core.definition.schema import (
     DefinitionSpec,
     FactorialSpec,
     ForcedChoiceBlock,
+    HeadphoneCheckBlock,
     PairwiseBlock,
     QuestionnaireBlock,
     Stimulus,
     TrialSpec,
 )
+
+RULES_WITH_MAX = ("stalls_over", "onset_lag_over", "exposures_over", "catch_failed_over")
 
 
 def check_definition(
@@ -42,7 +45,7 @@ def check_definition(
     for path, message in duplicates([lst.id for lst in spec.lists], ("lists",), "list id"):
         report(path, message)
     for i, rule in enumerate(spec.exclusions):
-        needs_max = rule.rule in ("stalls_over", "onset_lag_over")
+        needs_max = rule.rule in RULES_WITH_MAX
         if needs_max and rule.max is None:
             report(("exclusions", i), f"rule {rule.rule} needs `max`")
         if not needs_max and rule.max is not None:
@@ -57,6 +60,11 @@ def check_definition(
                     report(path + ("order", "max_run", factor), f"unknown factor {factor!r}")
         if isinstance(block, PairwiseBlock):
             _check_pairwise(spec, block, clips, path, report)
+        if isinstance(block, HeadphoneCheckBlock) and block.pass_score > block.trials:
+            report(
+                path + ("pass_score",),
+                f"pass_score ({block.pass_score}) is more than the {block.trials} trials",
+            )
         if isinstance(block, QuestionnaireBlock):
             for q, question in enumerate(block.questions):
                 for rel, message in question.problems():
@@ -82,6 +90,9 @@ def _check_forced_choice(
         [c.key for c in block.choices], path + ("choices",), "key", field="key"
     ):
         report(p, message)
+    choice_ids = [c.id for c in block.choices]
+    if block.feedback is not None and block.feedback not in spec.factors:
+        report(path + ("feedback",), f"feedback names unknown factor {block.feedback!r}")
     seen: set[str] = set()
     listed = () if isinstance(block.trials, FactorialSpec) else block.trials
     for section, specs in (("practice", block.practice), ("trials", listed)):
@@ -92,6 +103,11 @@ def _check_forced_choice(
             seen.add(t.id)
             _check_levels(spec, t.levels, at, f"trial {t.id}", report)
             _check_clips(t, at, f"trial {t.id}", clips, report)
+            if t.catch is not None and t.catch not in choice_ids:
+                report(
+                    at + ("catch",),
+                    f"catch answer {t.catch!r} is not one of the choices ({', '.join(choice_ids)})",
+                )
     if isinstance(block.trials, FactorialSpec):
         _check_factorial(
             block.trials,

@@ -12,6 +12,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from avlab_core import hearing
 from avlab_core.definition.errors import Report
 from avlab_core.definition.model import Clip, Trial
 from avlab_core.definition.schema import (
@@ -19,6 +20,7 @@ from avlab_core.definition.schema import (
     DefinitionSpec,
     FactorialSpec,
     ForcedChoiceBlock,
+    HeadphoneCheckBlock,
     PairwiseBlock,
     TrialSpec,
 )
@@ -95,7 +97,65 @@ def expand_media(
                 audio=_fill(clip.audio, levels) if clip.audio else None,
                 track=_fill(clip.track, levels) if clip.track else None,
             )
+    for block in spec.blocks:
+        if isinstance(block, HeadphoneCheckBlock):
+            clips.update(headphone_clips(block))
     return clips, unresolved
+
+
+def headphone_clip_id(block: HeadphoneCheckBlock, trial_id: str) -> str:
+    """Return the id of the generated clip a hearing-check trial plays."""
+    return f"{block.id}.{trial_id}"
+
+
+def headphone_trials(block: HeadphoneCheckBlock) -> list[Trial]:
+    """Return a hearing check's trials: calibration, then every attempt's screening trials.
+
+    All attempts are in the plan from the start; the ones a participant does not need are
+    dropped from the stored plan when an attempt passes (``app.services.hearing``).
+    """
+    trials = []
+    if block.calibration:
+        trials.append(
+            Trial(
+                id="calibration",
+                block=block.id,
+                kind="headphone_check",
+                target=headphone_clip_id(block, "calibration"),
+            )
+        )
+    for attempt in range(1, block.attempts + 1):
+        for test in block.tests:
+            for i in range(1, block.trials + 1):
+                trial_id = f"a{attempt}-{test}-{i}"
+                seed = hearing.trial_seed(block.seed, attempt, test, i)
+                trials.append(
+                    Trial(
+                        id=trial_id,
+                        block=block.id,
+                        kind="headphone_check",
+                        target=headphone_clip_id(block, trial_id),
+                        expected=str(hearing.answer_of(seed)),
+                        attempt=attempt,
+                        levels={"test": test},
+                    )
+                )
+    return trials
+
+
+def headphone_clips(block: HeadphoneCheckBlock) -> dict[str, Clip]:
+    """Return the generated clips of a hearing check, by clip id."""
+    clips = {}
+    for trial in headphone_trials(block):
+        assert trial.target is not None
+        if trial.attempt is None:
+            spec = ("calibration", block.seed)
+        else:
+            test = trial.levels["test"]
+            number = int(trial.id.rsplit("-", 1)[1])
+            spec = (test, hearing.trial_seed(block.seed, trial.attempt, test, number))
+        clips[trial.target] = Clip(id=trial.target, generated=spec)
+    return clips
 
 
 def expand_trials(spec: DefinitionSpec, report: Report) -> list[tuple[Trial, ...]]:
@@ -121,6 +181,8 @@ def expand_trials(spec: DefinitionSpec, report: Report) -> list[tuple[Trial, ...
                         stimuli=pair.stimuli,
                     )
                 )
+        elif isinstance(block, HeadphoneCheckBlock):
+            trials.extend(headphone_trials(block))
         else:
             for q in block.questions:
                 trials.append(Trial(id=q.id, block=block.id, kind="question", question=q))
@@ -129,6 +191,9 @@ def expand_trials(spec: DefinitionSpec, report: Report) -> list[tuple[Trial, ...
 
 
 def _listed_trial(block: ForcedChoiceBlock, t: TrialSpec, *, practice: bool) -> Trial:
+    expected = t.catch
+    if expected is None and practice and block.feedback:
+        expected = t.levels.get(block.feedback)
     return Trial(
         id=t.id,
         block=block.id,
@@ -137,6 +202,8 @@ def _listed_trial(block: ForcedChoiceBlock, t: TrialSpec, *, practice: bool) -> 
         levels=dict(t.levels),
         context=t.context,
         target=t.target,
+        expected=expected,
+        catch=t.catch is not None,
     )
 
 

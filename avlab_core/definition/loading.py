@@ -24,7 +24,7 @@ from avlab_core.definition.schema import DefinitionSpec
 
 # Discriminator tags that pydantic puts into an error's location after ``blocks[i]`` and after
 # ``blocks[i].trials``; they are not part of what the author wrote.
-_BLOCK_TAGS = ("forced_choice", "pairwise", "questionnaire")
+_BLOCK_TAGS = ("forced_choice", "pairwise", "questionnaire", "headphone_check")
 _TRIALS_TAGS = ("factorial", "listed")
 _RECURSIVE_ALIAS = "an alias (*name) refers to a mapping or list that contains it"
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from avlab_core.definition.schema import (
     DefinitionSpec,
     ForcedChoiceBlock,
+    HeadphoneCheckBlock,
     PairwiseBlock,
     Question,
     QuestionnaireBlock,
@@ -25,10 +26,15 @@ class Clip:
     video: str | None = None
     audio: str | None = None
     track: str | None = None
+    # A sound avlab renders itself (the hearing check): (``calibration``, ``huggins`` or
+    # ``antiphase``, seed); no file in the definition's folder.
+    generated: tuple[str, int] | None = None
 
     @property
     def clip_type(self) -> str:
         """Return ``video``, ``audio``, ``muxed`` (video + audio to mux) or ``head``."""
+        if self.generated:
+            return "audio"
         if self.track:
             return "head"
         if self.video and self.audio:
@@ -53,6 +59,11 @@ class Trial:
     target: str | None = None
     stimuli: tuple[Stimulus, ...] = ()
     question: Question | None = None
+    # The answer that counts as correct, where there is one: a catch trial's, a practice
+    # trial's with feedback, a hearing-check trial's interval ("1".."3").
+    expected: str | None = None
+    catch: bool = False
+    attempt: int | None = None  # hearing check: which attempt the trial belongs to
 
 
 @dataclass(frozen=True)
@@ -74,7 +85,9 @@ class Definition:
         """Return the declared factors in declaration order (the export's factor columns)."""
         return tuple(self.spec.factors)
 
-    def block(self, block_id: str) -> ForcedChoiceBlock | PairwiseBlock | QuestionnaireBlock:
+    def block(
+        self, block_id: str
+    ) -> ForcedChoiceBlock | PairwiseBlock | QuestionnaireBlock | HeadphoneCheckBlock:
         """Return the block with this id (KeyError if there is none)."""
         for block in self.spec.blocks:
             if block.id == block_id:

@@ -126,6 +126,8 @@ class TrialSpec(_Model):
     levels: dict[str, str] = Field(default_factory=dict)
     context: tuple[str, ...] = ()
     target: str
+    # A catch (attention) trial: the choice id a participant who attends must give.
+    catch: Ident | None = None
 
 
 class FactorialSpec(_Model):
@@ -150,6 +152,12 @@ class AnswerRules(_Model):
     allowed: Literal["after_target", "any_time"] = "after_target"
     replays: Annotated[int, Field(ge=0)] = 0
     time_limit_s: Annotated[float, Field(gt=0)] | None = None
+
+
+class Breaks(_Model):
+    """A pause screen after every ``every`` test trials of a block (its time is not in any RT)."""
+
+    every: Annotated[int, Field(ge=1)]
 
 
 class Choice(_Model):
@@ -189,6 +197,10 @@ class ForcedChoiceBlock(_BlockBase):
     trials: TrialsSpec
     order: Order = Order()
     answer: AnswerRules = AnswerRules()
+    breaks: Breaks | None = None
+    # Practice feedback: the factor whose level is the right answer of a practice trial
+    # ("correct", or "the face showed sad"); practice trials with a `catch` use that instead.
+    feedback: str | None = None
 
 
 class Stimulus(_Model):
@@ -219,6 +231,7 @@ class PairwiseBlock(_BlockBase):
     order: Order = Order()
     ab_order: Literal["balanced", "fixed"] = "balanced"
     answer: AnswerRules = AnswerRules()
+    breaks: Breaks | None = None
 
 
 class QuestionnaireBlock(_BlockBase):
@@ -228,8 +241,31 @@ class QuestionnaireBlock(_BlockBase):
     questions: tuple[Question, ...] = Field(min_length=1)
 
 
+class HeadphoneCheckBlock(_BlockBase):
+    """A hearing check: set the volume on a reference sound, then a published headphone screen.
+
+    ``test``: ``huggins`` (Milne et al. 2021), ``antiphase`` (Woods et al. 2017) or ``both``
+    (each must be passed). Defaults are the published ones: 6 trials, 5 correct to pass.
+    """
+
+    kind: Literal["headphone_check"]
+    test: Literal["huggins", "antiphase", "both"] = "huggins"
+    calibration: bool = True
+    trials: Annotated[int, Field(ge=1, le=30)] = 6
+    pass_score: Annotated[int, Field(ge=1)] = 5
+    attempts: Annotated[int, Field(ge=1, le=5)] = 1
+    on_fail: Literal["screen_out", "continue"] = "screen_out"
+    seed: Annotated[int, Field(ge=0)] = 0
+
+    @property
+    def tests(self) -> tuple[str, ...]:
+        """Return the tests each attempt runs, in order."""
+        return ("huggins", "antiphase") if self.test == "both" else (self.test,)
+
+
 BlockSpec = Annotated[
-    ForcedChoiceBlock | PairwiseBlock | QuestionnaireBlock, Field(discriminator="kind")
+    ForcedChoiceBlock | PairwiseBlock | QuestionnaireBlock | HeadphoneCheckBlock,
+    Field(discriminator="kind"),
 ]
 
 
@@ -242,6 +278,10 @@ class ExclusionRule(_Model):
         "media_error",
         "stalls_over",
         "onset_lag_over",
+        "exposures_over",
+        "interrupted",
+        "catch_failed_over",
+        "hearing_check_failed",
     ]
     max: Annotated[float, Field(ge=0)] | None = None
 
@@ -261,6 +301,30 @@ class Completion(_Model):
     redirect_url: Annotated[str, Field(pattern=r"^https?://")] | None = None
 
 
+class ScreenOut(_Model):
+    """What a participant who does not meet a requirement or fails the hearing check sees."""
+
+    message: str | None = None
+    code: str | None = None
+    redirect_url: Annotated[str, Field(pattern=r"^https?://")] | None = None
+
+
+class Viewport(_Model):
+    """A minimum size of the browser window, in CSS pixels."""
+
+    width: Annotated[int, Field(ge=1)] = 1
+    height: Annotated[int, Field(ge=1)] = 1
+
+
+class Requirements(_Model):
+    """What the participant's screen and device must offer; checked in the browser at start."""
+
+    fullscreen: bool = False
+    min_viewport: Viewport | None = None
+    devices: tuple[Literal["desktop", "phone", "tablet"], ...] = ("desktop", "phone", "tablet")
+    audio_output: bool = True
+
+
 class DefinitionSpec(_Model):
     """The whole file as written."""
 
@@ -276,6 +340,10 @@ class DefinitionSpec(_Model):
     lists: tuple[ParticipantList, ...] = ()
     exclusions: tuple[ExclusionRule, ...] = ()
     completion: Completion = Completion()
+    screen_out: ScreenOut = ScreenOut()
+    requirements: Requirements = Requirements()
+    # The accessible name of the talking head (read by screen readers), in the study's language.
+    head_name: str | None = None
     quota: Annotated[int, Field(ge=1)] | None = None
 
     @field_validator("consent")

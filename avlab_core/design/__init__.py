@@ -14,7 +14,13 @@ from avlab_core.design.counterbalancing import (
     counterbalanced_order,
     new_seed,
 )
-from avlab_core.design.plans import Plan, PlanItem, build_plan
+from avlab_core.design.plans import (
+    Plan,
+    PlanItem,
+    build_plan,
+    counterbalancing_schemes,
+    participants_for_balance,
+)
 
 __all__ = [
     "Plan",
@@ -24,6 +30,8 @@ __all__ = [
     "balanced_latin_square",
     "build_plan",
     "choose_list",
+    "counterbalancing_schemes",
+    "participants_for_balance",
     "counterbalanced_order",
     "max_run_length",
     "new_seed",

@@ -1,8 +1,12 @@
 """Counterbalancing across participants: block order, choice order, A/B sides, lists.
 
-Counterbalancing across participants (block order, choice order) uses the rows of a balanced
-Latin square (Williams design), row ``participant_index % rows``; A/B sides of pairwise trials
-alternate with the participant index and across pairs.
+Block order and choice order use the rows of a balanced Latin square (Williams design); the A/B
+sides of pairwise trials alternate across participants and across pairs. The schemes are
+*crossed*, not confounded: the participant index is read as a mixed-radix number whose digits
+select each scheme's row (``crossed_rows``), so over ``complete_set`` consecutive participants
+every combination of rows occurs exactly once, and each scheme on its own is balanced over
+every run of (its period x the periods before it) participants. Rotating every scheme on the
+same index would tie, e.g., choice order 2 to block order 2 for everybody.
 """
 
 from __future__ import annotations
@@ -25,6 +29,34 @@ def balance_ab(
     return {
         pair_id: stimuli[pair_id][(participant_index + j) % 2] for j, pair_id in enumerate(pair_ids)
     }
+
+
+def crossed_rows(periods: Sequence[int], participant_index: int) -> tuple[int, ...]:
+    """Return each scheme's row for this participant: the digits of the index in mixed radix.
+
+    Scheme ``k`` takes row ``(participant_index // prod(periods[:k])) % periods[k]``.
+    """
+    rows = []
+    stride = 1
+    for period in periods:
+        if period < 1:
+            raise ValueError(f"a counterbalancing period must be at least 1, not {period}")
+        rows.append((participant_index // stride) % period)
+        stride *= period
+    return tuple(rows)
+
+
+def complete_set(periods: Sequence[int]) -> int:
+    """Return how many participants complete the crossed balance (the product of the periods)."""
+    n = 1
+    for period in periods:
+        n *= period
+    return n
+
+
+def latin_rows(n: int) -> int:
+    """Return how many rows the balanced Latin square over ``n`` items has."""
+    return n if n % 2 == 0 else 2 * n
 
 
 def balanced_latin_square(n: int) -> list[list[int]]:
@@ -54,7 +86,10 @@ def balanced_latin_square(n: int) -> list[list[int]]:
 
 
 def counterbalanced_order(items: Sequence[str], participant_index: int) -> tuple[str, ...]:
-    """Return ``items`` in the order of balanced-Latin-square row ``participant_index % rows``."""
+    """Return ``items`` in the order of balanced-Latin-square row ``participant_index % rows``.
+
+    ``participant_index`` may be a scheme's row from ``crossed_rows``.
+    """
     if not items:
         return ()
     rows = balanced_latin_square(len(items))

@@ -18,12 +18,19 @@ import numpy as np
 from avlab_core.definition import (
     Definition,
     ForcedChoiceBlock,
+    HeadphoneCheckBlock,
     PairwiseBlock,
     QuestionnaireBlock,
     Trial,
 )
 from avlab_core.design.constrained_order import order_block
-from avlab_core.design.counterbalancing import balance_ab, counterbalanced_order
+from avlab_core.design.counterbalancing import (
+    balance_ab,
+    complete_set,
+    counterbalanced_order,
+    crossed_rows,
+    latin_rows,
+)
 
 
 @dataclass(frozen=True)
@@ -67,7 +74,9 @@ def build_plan(
     """
     if seed < 0:
         raise ValueError(f"the seed must be non-negative, not {seed}")
-    block_order = _block_order(defn, defn.blocks_of_list(list_id), participant_index)
+    schemes = counterbalancing_schemes(defn, list_id)
+    row = dict(zip(schemes, crossed_rows(list(schemes.values()), participant_index), strict=True))
+    block_order = _block_order(defn, defn.blocks_of_list(list_id), row.get("block_order", 0))
     definition_position = {block.id: b for b, block in enumerate(defn.spec.blocks)}
     choice_orders: dict[str, tuple[str, ...]] = {}
     items: list[PlanItem] = []
@@ -78,12 +87,15 @@ def build_plan(
             items.extend(PlanItem(block_id, t.id, i, practice=False) for i, t in enumerate(trials))
             continue
         rng = _block_rng(seed, definition_position[block_id])
+        if isinstance(block, HeadphoneCheckBlock):
+            items.extend(_numbered(_headphone_order(trials, rng), {}))
+            continue
         ordered = order_block(trials, rng, shuffle=block.order.shuffle, max_run=block.order.max_run)
         first: Mapping[str, str] = {}
         if isinstance(block, PairwiseBlock):
-            first = _first_stimuli(block, participant_index)
+            first = _first_stimuli(block, row.get("ab", 0))
         elif isinstance(block, ForcedChoiceBlock):
-            choice_orders[block_id] = _choice_order(block, participant_index)
+            choice_orders[block_id] = _choice_order(block, row.get(f"choice_order:{block_id}", 0))
         items.extend(_numbered(ordered, first))
     return Plan(
         seed=seed,
@@ -95,36 +107,76 @@ def build_plan(
     )
 
 
+def counterbalancing_schemes(defn: Definition, list_id: str = "main") -> dict[str, int]:
+    """Return the list's counterbalancing schemes and their periods, in crossing order.
+
+    ``block_order`` (rows of the Latin square over the movable blocks), one
+    ``choice_order:<block>`` per counterbalanced forced-choice block, and ``ab`` (2) when a
+    pairwise block balances its sides. Schemes with one row are left out.
+    """
+    blocks = [defn.block(b) for b in defn.blocks_of_list(list_id)]
+    schemes: dict[str, int] = {}
+    if defn.spec.block_order == "counterbalanced":
+        movable = [b for b in blocks if not isinstance(b, QuestionnaireBlock | HeadphoneCheckBlock)]
+        schemes["block_order"] = latin_rows(len(movable)) if movable else 1
+    for block in blocks:
+        if isinstance(block, ForcedChoiceBlock) and block.choice_order == "counterbalanced":
+            schemes[f"choice_order:{block.id}"] = latin_rows(len(block.choices))
+    if any(isinstance(b, PairwiseBlock) and b.ab_order == "balanced" for b in blocks):
+        schemes["ab"] = 2
+    return {name: period for name, period in schemes.items() if period > 1}
+
+
+def participants_for_balance(defn: Definition) -> dict[str, int]:
+    """Return, per list, how many participants complete its crossed counterbalancing."""
+    return {
+        list_id: complete_set(list(counterbalancing_schemes(defn, list_id).values()))
+        for list_id in defn.list_ids()
+    }
+
+
+def _headphone_order(trials: Sequence[Trial], rng: np.random.Generator) -> list[Trial]:
+    # Calibration first; each attempt's trials together (an attempt is graded as a whole),
+    # shuffled within the attempt.
+    ordered = [t for t in trials if t.attempt is None]
+    for attempt in sorted({t.attempt for t in trials if t.attempt is not None}):
+        group = [t for t in trials if t.attempt == attempt]
+        ordered.extend(group[i] for i in rng.permutation(len(group)))
+    return ordered
+
+
 def _block_rng(seed: int, block_position: int) -> np.random.Generator:
     # Same stream as SeedSequence(seed).spawn(n)[block_position], for any n: a block's order
     # does not change when blocks are added after it or when the block order is counterbalanced.
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(block_position,)))
 
 
-def _block_order(
-    defn: Definition, list_blocks: Sequence[str], participant_index: int
-) -> tuple[str, ...]:
+def _block_order(defn: Definition, list_blocks: Sequence[str], row: int) -> tuple[str, ...]:
     if defn.spec.block_order == "fixed":
         return tuple(list_blocks)
-    # Questionnaire blocks keep their slots (an exit questionnaire stays last); the others
-    # are permuted among the remaining slots.
-    movable = [b for b in list_blocks if not isinstance(defn.block(b), QuestionnaireBlock)]
-    permuted = iter(counterbalanced_order(movable, participant_index))
+    # Questionnaire blocks and hearing checks keep their slots (an exit questionnaire stays
+    # last, a hearing check stays before the tests it guards); the others are permuted.
+    movable = [
+        b
+        for b in list_blocks
+        if not isinstance(defn.block(b), QuestionnaireBlock | HeadphoneCheckBlock)
+    ]
+    permuted = iter(counterbalanced_order(movable, row))
     return tuple(next(permuted) if b in movable else b for b in list_blocks)
 
 
-def _first_stimuli(block: PairwiseBlock, participant_index: int) -> dict[str, str]:
+def _first_stimuli(block: PairwiseBlock, ab_row: int) -> dict[str, str]:
     stimuli = {pair.id: (pair.stimuli[0].id, pair.stimuli[1].id) for pair in block.pairs}
     if block.ab_order == "fixed":
         return {pair_id: sides[0] for pair_id, sides in stimuli.items()}
-    return balance_ab([pair.id for pair in block.pairs], stimuli, participant_index)
+    return balance_ab([pair.id for pair in block.pairs], stimuli, ab_row)
 
 
-def _choice_order(block: ForcedChoiceBlock, participant_index: int) -> tuple[str, ...]:
+def _choice_order(block: ForcedChoiceBlock, row: int) -> tuple[str, ...]:
     ids = [choice.id for choice in block.choices]
     if block.choice_order == "fixed":
         return tuple(ids)
-    return counterbalanced_order(ids, participant_index)
+    return counterbalanced_order(ids, row)
 
 
 def _numbered(ordered: Sequence[Trial], first: Mapping[str, str]) -> list[PlanItem]:

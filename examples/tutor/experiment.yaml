@@ -62,6 +62,20 @@ media:
     audio: media/tutor_{situation}_{audio}_{visual}.m4a
 
 blocks:
+  # The paper ran in a lab with headphones; online, a hearing check makes sure of them. First
+  # the volume is set on a reference sound, then six Huggins-pitch trials (Milne et al. 2021):
+  # 5 right to pass, a second try for those who do not, then the screen-out page.
+  - id: hearing
+    kind: headphone_check
+    title: Ljudkontroll
+    instructions: |
+      Först ställer du in ljudvolymen och gör ett kort hörlurstest. Använd hörlurar.
+    test: huggins
+    trials: 6
+    pass_score: 5
+    attempts: 2
+    on_fail: screen_out
+
   - id: identification
     kind: forced_choice
     title: Test 1
@@ -170,3 +184,15 @@ exclusions:
 completion:
   message: Tack för din medverkan!
   code: LINKOPING-2026
+
+# Who fails the hearing check twice (or whose device does not meet the requirements) sees this.
+screen_out:
+  message: Testet kräver hörlurar, och hörlurstestet gick inte igenom. Tack för din tid!
+  code: LINKOPING-NOHP
+
+requirements:
+  fullscreen: false
+  devices: [desktop, tablet, phone]
+
+# What screen readers call the animated face.
+head_name: Läraren, ett talande datoranimerat ansikte

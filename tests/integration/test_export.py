@@ -8,6 +8,7 @@ from pathlib import Path
 
 from app.export import verify_export, write_export
 from app.extensions import db
+from tests.conftest import PLAYED_EVENTS
 
 EXPECTED_HEADER = [
     "experiment",
@@ -29,10 +30,14 @@ EXPECTED_HEADER = [
     "stalls",
     "autoplay_blocked",
     "excluded",
+    "exposures",
+    "interrupted",
     "pair",
     "first",
     "chosen",
     "chosen_condition",
+    "catch",
+    "correct",
 ]
 
 
@@ -53,6 +58,7 @@ def test_export_of_two_participants(tutor, participants, tmp_path):
         "answers.csv",
         "practice.csv",
         "participants.csv",
+        "events.csv",
         "experiment.yaml",
     ]
     with open(tmp_path / "out" / "answers.csv", encoding="utf-8") as fh:
@@ -103,11 +109,22 @@ def test_exclusion_rules_mark_rows_and_tokens_never_leak(tutor, participants, tm
         token, item1["seq"], "angry", playback={"played_to_end": False, "autoplay_blocked": False}
     )
     participants.answer(
-        token, item2["seq"], "angry", playback={"played_to_end": True, "autoplay_blocked": True}
+        token,
+        item2["seq"],
+        "angry",
+        playback={"played_to_end": True, "autoplay_blocked": True, "events": PLAYED_EVENTS},
     )
+    # Claims to have played to the end, but its log has no `ended`: not believed.
+    item3 = doc["items"][3]
+    participants.answer(token, item3["seq"], "angry", playback={"played_to_end": True})
     write_export(db.session, tutor, tmp_path / "out")
     rows = _rows(tmp_path / "out" / "answers.csv")
-    assert [r["excluded"] for r in rows] == ["target_not_played_to_end", "autoplay_blocked"]
+    assert [r["excluded"] for r in rows] == [
+        "target_not_played_to_end",
+        "autoplay_blocked",
+        "target_not_played_to_end",
+    ]
+    assert [r["played_to_end"] for r in rows] == ["false", "true", "false"]
     for name in ("answers.csv", "participants.csv", "practice.csv", "manifest.json"):
         assert token not in (tmp_path / "out" / name).read_text(encoding="utf-8")
 

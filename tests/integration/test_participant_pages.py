@@ -36,7 +36,7 @@ def test_consent_then_demographics_then_runner_in_swedish(client, tutor, partici
     assert "Modersmål" in html and 'name="age"' in html
     participants.consent_and_start(token)
     html = client.get(f"/p/{token}").get_data(as_text=True)
-    assert "js/runner.js" in html and "Ljudkontroll" in html
+    assert "js/runner.js" in html and "Innan testet börjar" in html
 
 
 def test_consent_form_without_csrf_token_is_refused(client, tutor, participants):

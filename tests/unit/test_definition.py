@@ -172,6 +172,7 @@ def tutor() -> Definition:
 
 def test_tutor_counts(tutor: Definition) -> None:
     assert {block: len(trials) for block, trials in tutor.trials.items()} == {
+        "hearing": 1 + 2 * 6,  # calibration, two attempts of six Huggins-pitch trials
         "identification": 49,
         "preference": 3,
         "exit": 2,
@@ -179,7 +180,7 @@ def test_tutor_counts(tutor: Definition) -> None:
     identification = tutor.trials["identification"]
     assert [t.id for t in identification if t.practice] == ["practice_neutral"]
     assert identification[0].practice and not any(t.practice for t in identification[1:])
-    assert len(tutor.clips) == 53
+    assert len(tutor.clips) == 53 + 13  # 13 sounds of the hearing check, made by avlab
     assert tutor.slug == "tutor" and tutor.spec.language == "sv"
     assert tutor.source == TUTOR_TEXT
 
@@ -254,14 +255,14 @@ def test_tutor_pairs_and_questions(tutor: Definition) -> None:
 def test_tutor_every_played_clip_is_in_the_library(tutor: Definition) -> None:
     played = {c for trials in tutor.trials.values() for t in trials for c in tutor.clips_of(t)}
     assert played <= set(tutor.clips)
-    assert len(played) == 53  # and every clip of the library is played by some trial
+    assert len(played) == 53 + 13  # and every clip of the library is played by some trial
 
 
 def test_tutor_factors_and_lists(tutor: Definition) -> None:
     assert tutor.factor_names == ("situation", "audio", "visual")
     assert tutor.spec.factors["situation"].role == "context"
     assert tutor.list_ids() == ("main",)
-    assert tutor.blocks_of_list("main") == ("identification", "preference", "exit")
+    assert tutor.blocks_of_list("main") == ("hearing", "identification", "preference", "exit")
     with pytest.raises(KeyError):
         tutor.blocks_of_list("other")
     with pytest.raises(KeyError):

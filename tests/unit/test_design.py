@@ -433,11 +433,12 @@ def block_items(plan: Plan, block: str, practice: bool = False) -> list[str]:
 def test_tutor_plan_has_every_item_once_in_block_order():
     defn = tutor()
     plan = build_plan(defn, seed=7, participant_index=0)
-    assert plan.block_order == ("identification", "preference", "exit")
-    assert [i.block for i in plan.items] == ["identification"] * 49 + ["preference"] * 3 + [
-        "exit"
-    ] * 2
-    assert plan.items[0].trial == "practice_neutral" and plan.items[0].practice
+    assert plan.block_order == ("hearing", "identification", "preference", "exit")
+    assert [i.block for i in plan.items] == ["hearing"] * 13 + ["identification"] * 49 + [
+        "preference"
+    ] * 3 + ["exit"] * 2
+    assert plan.items[0].trial == "calibration"
+    assert plan.items[13].trial == "practice_neutral" and plan.items[13].practice
     assert sorted(block_items(plan, "identification")) == sorted(
         t.id for t in defn.trials["identification"] if not t.practice
     )

@@ -1,0 +1,64 @@
+"""The hearing check's outcome: graded when an attempt's last trial is answered.
+
+Every attempt is in the stored plan from the start (the plan is drawn before trial 1); an
+attempt that passes drops the later attempts' trials from the plan, a last attempt that fails
+screens the participant out or lets them go on flagged, as the block says. The caller commits.
+"""
+
+from __future__ import annotations
+
+import sqlalchemy as sa
+from sqlalchemy.orm import Session
+
+from app.models import Answer, Participant, Presentation, utcnow
+from app.services.definitions import definition_of
+from avlab_core.definition import HeadphoneCheckBlock
+from avlab_core.hearing import passed
+
+
+def settle_attempt(session: Session, participant: Participant, presentation: Presentation) -> None:
+    """Grade the attempt of this hearing-check answer once all its trials are answered."""
+    definition = definition_of(participant.experiment)
+    block = definition.block(presentation.block)
+    assert isinstance(block, HeadphoneCheckBlock)
+    attempt = definition.trial(block.id, presentation.trial).attempt
+    if attempt is None:
+        return  # the calibration
+    trials = {t.id: t for t in definition.trials[block.id] if t.attempt == attempt}
+    rows = session.execute(
+        sa.select(Presentation.trial, Answer.response)
+        .outerjoin(Answer)
+        .where(
+            Presentation.participant_id == participant.id,
+            Presentation.block == block.id,
+            Presentation.trial.in_(trials),
+        )
+    ).all()
+    if any(response is None for _, response in rows):
+        return  # the attempt is not over
+    correct = dict.fromkeys(block.tests, 0)
+    for trial_id, response in rows:
+        trial = trials[trial_id]
+        correct[trial.levels["test"]] += response == trial.expected
+    if all(passed(n, pass_score=block.pass_score) for n in correct.values()):
+        participant.hearing_check = "pass"
+        _drop_later_attempts(session, participant, block.id)
+    elif attempt == block.attempts:
+        participant.hearing_check = "fail"
+        if block.on_fail == "screen_out":
+            participant.status = "screened_out"
+            participant.completed_at = utcnow()
+        else:
+            _drop_later_attempts(session, participant, block.id)
+    session.flush()
+
+
+def _drop_later_attempts(session: Session, participant: Participant, block_id: str) -> None:
+    answered = sa.select(Answer.presentation_id)
+    session.execute(
+        sa.delete(Presentation).where(
+            Presentation.participant_id == participant.id,
+            Presentation.block == block_id,
+            Presentation.id.not_in(answered),
+        )
+    )
