@@ -60,6 +60,7 @@ def _block_doc(definition: Definition, block_id: str, participant: Participant) 
     if isinstance(block, HeadphoneCheckBlock):
         doc["count"] = block.trials * len(block.tests)
         doc["attempts"] = block.attempts
+        doc["calibration"] = block.calibration
     return doc
 
 
@@ -151,6 +152,7 @@ def runner_document(
         "requirements": definition.spec.requirements.model_dump(),
         "head_name": definition.spec.head_name,
         "hearing_check": participant.hearing_check,
+        "started_at": participant.started_at.isoformat() if participant.started_at else None,
     }
 
 

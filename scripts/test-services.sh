@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Make sure what the test suite needs outside Python is there: Debian's Chromium (Playwright
-# drives it; its own browser download cannot work offline), a font for the placeholder clips,
+# drives it; its own browser download cannot work offline), Node, a font for the placeholder clips,
 # and a running PostgreSQL with a `test` database. Safe to run again: it only does what is
 # missing. Needs root (or sudo) for apt-get and for starting PostgreSQL.
 set -euo pipefail
@@ -9,6 +9,8 @@ as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 
 missing=()
 [ -x /usr/bin/chromium ] || missing+=(chromium)
+# Node runs the browser modules' own checks (tests/unit/test_kind_parity.py imports them).
+command -v node >/dev/null 2>&1 || missing+=(nodejs)
 [ -e /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] || missing+=(fonts-dejavu-core)
 command -v pg_ctlcluster >/dev/null 2>&1 || missing+=(postgresql)
 if [ ${#missing[@]} -gt 0 ]; then

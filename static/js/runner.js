@@ -3,15 +3,22 @@
 // server, in order, retried until acknowledged).
 
 import { makeTranslator } from "./i18n.js";
+import { EventLog, TrialMarks, navigationType, newKey, watchPage } from "./interruptions.js";
 import { MediaCache, newPlaybackLog, playClip } from "./media.js";
 import { Outbox } from "./outbox.js";
+import { enterFullscreen, touchOnly, unmet, watchFullscreen } from "./requirements.js";
 import { h } from "./kinds/common.js";
 import * as forcedChoice from "./kinds/forced_choice.js";
+import * as headphoneCheck from "./kinds/headphone_check.js";
 import * as pairwise from "./kinds/pairwise.js";
 import * as question from "./kinds/question.js";
 
-const KINDS = { forced_choice: forcedChoice, pairwise, question };
+// Every kind's module, registered under the name it exports (the name of avlab_core/kinds.py;
+// tests/unit/test_kind_parity.py checks that the two lists agree).
+export const KIND_MODULES = [forcedChoice, pairwise, question, headphoneCheck];
+const KINDS = Object.fromEntries(KIND_MODULES.map((m) => [m.name, m]));
 const PRELOAD_AHEAD = 4;
+const VOLUME_KEY = "avlab-volume";
 
 const config = JSON.parse(document.getElementById("avlab-config").textContent);
 const t = makeTranslator(config.strings);
@@ -26,8 +33,10 @@ const cache = new MediaCache();
 const tracks = new Map();
 let doc = null;
 let lastAck = null;
-let currentLog = null;
 let otherTab = false;
+let currentSeq = null;
+const marks = new TrialMarks(config.token);
+document.documentElement.classList.toggle("touch-only", touchOnly());
 
 function api(path, options = {}) {
   return fetch(`${config.api}${path}`, {
@@ -71,6 +80,21 @@ const outbox = new Outbox({
   },
 });
 
+const events = new EventLog(new Outbox({
+  name: `avlab-events-${config.token}`,
+  send: (body) => api("/events", { method: "POST", body: JSON.stringify(body) }),
+}), () => currentSeq);
+
+function volume() {
+  const stored = Number(localStorage.getItem(VOLUME_KEY));
+  return stored > 0 && stored <= 1 ? stored : 1;
+}
+
+function setVolume(value) {
+  try { localStorage.setItem(VOLUME_KEY, String(value)); } catch (err) { /* private mode */ }
+  for (const el of [video, audio]) el.volume = value;
+}
+
 async function refreshFromServer() {
   const response = await api("/session");
   if (response.ok) doc = await response.json();
@@ -81,14 +105,18 @@ function blockOf(id) {
   return doc.blocks.find((b) => b.id === id);
 }
 
+function updateFill() {
+  const done = doc.items.filter((i) => i.answered).length;
+  progressFill.style.width = `${Math.round((100 * done) / Math.max(1, doc.items.length))}%`;
+}
+
 function updateProgress(item) {
   const block = blockOf(item.block);
   if (item.practice) progressLabel.textContent = t("trial.practice");
-  else if (block && block.kind !== "questionnaire") {
+  else if (block && (block.kind === "forced_choice" || block.kind === "pairwise")) {
     progressLabel.textContent = t("trial.progress", { n: item.position + 1, total: block.count });
   } else progressLabel.textContent = block && block.title ? block.title : "";
-  const done = doc.items.filter((i) => i.answered).length;
-  progressFill.style.width = `${Math.round((100 * done) / doc.items.length)}%`;
+  updateFill();
 }
 
 function clipsOf(item) {
@@ -135,7 +163,10 @@ function waitForGesture(message) {
 async function headFor(clip) {
   if (!headModule) headModule = await import("./talking_head.js");
   const track = await loadTrack(clip.track_url);
-  if (!head) head = headModule.createTalkingHead(h("div", { class: "head" }), {});
+  if (!head) {
+    head = headModule.createTalkingHead(h("div", { class: "head" }),
+      { ariaLabel: doc.head_name || t("head.name") });
+  }
   return { head, track };
 }
 
@@ -154,13 +185,17 @@ async function playSequence(clips, log, opts = {}) {
     } else {
       screenEl.append(h("div", { class: "listening", "aria-hidden": "true", text: "♪" }), audio);
     }
-    if (clip.target && opts.onTargetStart) {
-      el.addEventListener("playing", () => opts.onTargetStart(), { once: true });
+    if (clip.target) {
+      const seq = currentSeq;
+      el.addEventListener("playing", () => {
+        marks.exposure(seq);
+        if (opts.onTargetStart) opts.onTargetStart();
+      }, { once: true });
     }
     await playClip(el, clip, {
       cache, log: clip.target ? log : newPlaybackLog(), head: follow,
-      onBlocked: () => waitForGesture(t("media.autoplay")),
-      onRetry: (attempt, err) => reportEvent("media_retry", { attempt, url: clip.url, message: String(err) }),
+      onBlocked: () => { events.report("autoplay_blocked", { url: clip.url }); return waitForGesture(t("media.autoplay")); },
+      onRetry: (attempt, err) => events.report("media_retry", { attempt, url: clip.url, message: String(err) }),
     });
   }
 }
@@ -169,25 +204,21 @@ function stopMedia() {
   for (const el of [video, audio]) { try { el.pause(); } catch (err) { /* nothing playing */ } }
 }
 
-let currentSeq = null;
-
-function reportEvent(kind, detail) {
-  api("/events", { method: "POST", body: JSON.stringify({ kind, seq: currentSeq, detail }) })
-    .catch(() => {});
-}
-
 function mediaProblem(err) {
-  reportEvent("media_error", { message: String(err && err.message || err) });
+  events.report("media_error", { message: String(err && err.message || err) });
   const box = h("p", { class: "problem", role: "alert", id: "media-problem", text: t("media.problem") });
   (screenEl || stage).append(box);
 }
 
+let currentLog = null;
+
 function context(item) {
   currentSeq = item.seq;
+  marks.begin(item.seq);
   return {
     item, block: blockOf(item.block), t, screen, mount,
     newLog: () => { currentLog = newPlaybackLog(); return currentLog; },
-    play: playSequence, stopMedia, mediaProblem,
+    play: playSequence, stopMedia, mediaProblem, volume, setVolume,
   };
 }
 
@@ -197,19 +228,120 @@ document.addEventListener("visibilitychange", () => {
 
 // --- flow -----------------------------------------------------------------------------------
 
-function key() {
-  return crypto.randomUUID ? crypto.randomUUID().replace(/-/g, "")
-    : Array.from(crypto.getRandomValues(new Uint8Array(16)), (b) => b.toString(16).padStart(2, "0")).join("");
-}
-
 async function queue(item, body) {
   // The server refuses a second answer to a trial anyway; this keeps the page honest too.
   if (otherTab) throw new Error("this session is open in another tab");
   item.answered = true;
-  await outbox.add({ key: body.idempotency_key, seq: item.seq, body });
+  const mark = marks.take(item.seq);
+  const full = { ...body, idempotency_key: newKey(), seq: item.seq };
+  if (item.kind !== "question") Object.assign(full, mark);
+  await outbox.add({ key: full.idempotency_key, seq: item.seq, body: full });
 }
 
-function intro(block, { resumed, practiceDone }) {
+/** Wait until the server has every answer, then read the session again (hearing checks). */
+async function settle() {
+  setPhase("settling");
+  while (outbox.pending > 0) {
+    await outbox.flush();
+    if (outbox.pending > 0) await new Promise((r) => setTimeout(r, 1000));
+  }
+  return refreshFromServer();
+}
+
+function feedback(item, body) {
+  const block = blockOf(item.block);
+  const right = body.response === item.expected;
+  const expected = (block.choices || []).find((c) => c.id === item.expected);
+  setPhase("feedback", item.seq);
+  return new Promise((resolve) => {
+    const button = h("button", { class: "primary", type: "button", id: "feedback-next" }, t("feedback.next"));
+    mount(h("div", { class: "intro", id: "feedback", role: "status" },
+      h("p", { class: right ? "ok big-text" : "problem big-text",
+        text: right ? t("feedback.correct") : t("feedback.wrong", { label: expected ? expected.label : item.expected }) }),
+      button));
+    button.focus();
+    button.addEventListener("click", () => resolve(), { once: true });
+  });
+}
+
+function minutesSince(iso) {
+  return iso ? Math.max(0, Math.round((Date.now() - Date.parse(iso)) / 60000)) : 0;
+}
+
+function pause(item, block) {
+  setPhase("break", item.seq);
+  const began = performance.now();
+  return new Promise((resolve) => {
+    const button = h("button", { class: "primary", type: "button", id: "break-continue" }, t("break.continue"));
+    mount(h("div", { class: "intro", id: "break" },
+      h("h1", { text: t("break.heading") }),
+      h("p", { text: t("break.text", { done: item.position, total: block.count, minutes: minutesSince(doc.started_at) }) }),
+      button));
+    button.focus();
+    button.addEventListener("click", () => {
+      events.report("break", { seconds: Math.round((performance.now() - began) / 100) / 10 }, item.seq);
+      resolve();
+    }, { once: true });
+  });
+}
+
+function needsBreak(item, previous) {
+  const block = blockOf(item.block);
+  return Boolean(block && block.breaks && !item.practice && previous && previous.block === item.block
+    && !previous.practice && item.position > 0 && item.position % block.breaks === 0);
+}
+
+function screenOut(reasonKey) {
+  stopMedia();
+  const so = doc.screen_out || {};
+  setPhase("screened-out");
+  progressFill.style.width = "100%";
+  mount(h("div", { class: "intro", id: "screen-out", role: "alert" },
+    h("h1", { text: t("screen_out.heading") }),
+    h("p", { text: so.message || t(reasonKey) }),
+    so.code ? h("p", {}, `${t("screen_out.code")} `,
+      h("strong", { class: "code", id: "screen-out-code", text: so.code })) : null,
+    so.redirect_url ? h("p", {}, h("a", { href: so.redirect_url, id: "screen-out-link", text: t("screen_out.return") })) : null));
+}
+
+async function checkRequirements() {
+  let reported = false;
+  for (;;) {
+    const problems = unmet(doc.requirements, t);
+    if (!problems.length) return;
+    if (!reported) {
+      reported = true;
+      events.report("requirements_not_met", { failed: problems.map(([k]) => k.replace("requirements.", "")) });
+    }
+    const so = doc.screen_out || {};
+    setPhase("requirements");
+    await new Promise((resolve) => {
+      const again = h("button", { class: "primary", type: "button", id: "requirements-again" }, t("requirements.again"));
+      mount(h("div", { class: "intro", id: "requirements", role: "alert" },
+        h("h1", { text: t("requirements.heading") }),
+        h("ul", {}, ...problems.map(([k, v]) => h("li", { text: t(k, v) }))),
+        so.code ? h("p", {}, `${t("screen_out.code")} `,
+          h("strong", { class: "code", id: "screen-out-code", text: so.code })) : null,
+        again));
+      again.addEventListener("click", () => resolve(), { once: true });
+    });
+  }
+}
+
+let fullscreenWanted = false;
+
+function fullscreenLeft() {
+  if (!fullscreenWanted || otherTab) return;
+  events.report("fullscreen_exit");
+  if (document.getElementById("fullscreen-back")) return;
+  const button = h("button", { class: "primary", type: "button", id: "fullscreen-back" }, t("fullscreen.back"));
+  const box = h("div", { class: "overlay page-overlay", role: "alert", id: "fullscreen-overlay" },
+    h("p", { text: t("fullscreen.left") }), button);
+  button.addEventListener("click", async () => { await enterFullscreen(); box.remove(); }, { once: true });
+  document.body.append(box);
+}
+
+function intro(block, { resumed, practiceDone, retry }) {
   setPhase("intro");
   return new Promise((resolve) => {
     const button = h("button", { class: "primary", type: "button", id: "begin" }, t("block.begin"));
@@ -217,6 +349,7 @@ function intro(block, { resumed, practiceDone }) {
       block.title ? h("h1", { text: block.title }) : null,
       resumed ? h("p", { class: "muted", text: t("resume.text") }) : null,
       practiceDone ? h("p", { text: t("trial.practice_done") }) : null,
+      retry ? h("p", { class: "problem", id: "hearing-retry", text: t("hearing.retry") }) : null,
       block.instructions ? h("div", { class: "prose", text: block.instructions }) : null,
       button));
     button.focus();
@@ -252,7 +385,15 @@ function startScreen(resumed) {
       resumed ? h("p", { class: "muted", text: t("resume.text") }) : null,
       h("p", { text: t("start.text") }), button));
     button.focus();
-    button.addEventListener("click", async () => { button.disabled = true; await unlockAudio(); resolve(); }, { once: true });
+    button.addEventListener("click", async () => {
+      button.disabled = true;
+      if (doc.requirements && doc.requirements.fullscreen) {
+        fullscreenWanted = true;
+        await enterFullscreen();
+      }
+      await unlockAudio();
+      resolve();
+    }, { once: true });
   });
 }
 
@@ -286,6 +427,7 @@ function guardOtherTabs() {
   channel.onmessage = (event) => {
     if (event.data === "hello") channel.postMessage("here");
     if (event.data === "here" && !otherTab) {
+      events.report("second_tab");
       otherTab = true;
       stopMedia();
       document.body.dataset.phase = "other-tab";
@@ -296,8 +438,15 @@ function guardOtherTabs() {
   channel.postMessage("hello");
 }
 
+function firstUnanswered() {
+  return doc.items.findIndex((i) => !i.answered);
+}
+
 async function run() {
+  await events.outbox.open();
   guardOtherTabs();
+  watchPage(events);
+  watchFullscreen(fullscreenLeft);
   await outbox.open();
   const response = await api("/session");
   if (!response.ok) {
@@ -306,23 +455,42 @@ async function run() {
     return;
   }
   doc = await response.json();
+  setVolume(volume());
+  if (doc.status === "screened_out") { screenOut("screen_out.hearing"); return; }
   const pending = outbox.pendingSeqs();
   for (const item of doc.items) if (pending.has(item.seq)) item.answered = true;
   outbox.flush();
-  let index = doc.items.findIndex((i) => !i.answered);
+  events.outbox.flush();
+  let index = firstUnanswered();
+  updateFill();
+  const how = navigationType();
+  if (how === "reload") events.report("reload", {}, index >= 0 ? doc.items[index].seq : null);
+  if (how === "back_forward") events.report("back", {}, index >= 0 ? doc.items[index].seq : null);
   if (index < 0) { await finish(); return; }
   const resumed = index > 0;
+  if (resumed) events.report("resumed", { answered: index }, doc.items[index].seq);
+  const mark = marks.resumeAt(doc.items[index].seq);
+  if (mark && mark.exposures > 0) {
+    events.report("partial_play", { exposures: mark.exposures }, doc.items[index].seq);
+  }
+  await checkRequirements();
   preloadFrom(index);
   await startScreen(resumed);
   let previous = index > 0 ? doc.items[index - 1] : null;
   let firstShown = true;
+  let retry = false;
   while (index < doc.items.length) {
     const item = doc.items[index];
     const block = blockOf(item.block);
     const newBlock = !previous || previous.block !== item.block;
     const practiceDone = previous && previous.block === item.block && previous.practice && !item.practice;
-    if (newBlock || practiceDone) await intro(block, { resumed: firstShown && resumed, practiceDone });
+    if (newBlock || practiceDone || retry) {
+      await intro(block, { resumed: firstShown && resumed, practiceDone, retry });
+    } else if (needsBreak(item, previous)) {
+      await pause(item, block);
+    }
     firstShown = false;
+    retry = false;
     preloadFrom(index + 1);
     updateProgress(item);
     if (item.kind === "question") {
@@ -333,17 +501,25 @@ async function run() {
       }
       setPhase("questions", item.seq);
       const answers = await question.presentBlock(context(item), group);
-      for (const [it, body] of answers) {
-        await queue(it, { ...body, idempotency_key: key(), seq: it.seq });
-      }
+      for (const [it, body] of answers) await queue(it, body);
       previous = group[group.length - 1] || item;
       continue;
     }
     setPhase("trial", item.seq);
     const body = await KINDS[item.kind].present(context(item));
-    await queue(item, { ...body, idempotency_key: key(), seq: item.seq });
+    await queue(item, body);
+    if (item.practice && item.expected !== undefined && block.feedback) await feedback(item, body);
     previous = item;
     index += 1;
+    const next = doc.items[index];
+    if (item.kind === "headphone_check" && item.attempt && !(next && next.attempt === item.attempt)) {
+      // The attempt is over: the server grades it and drops or keeps the next attempt.
+      const fresh = await settle();
+      if (fresh.status === "screened_out") { screenOut("screen_out.hearing"); return; }
+      index = firstUnanswered();
+      if (index < 0) break;
+      retry = doc.items[index].block === item.block;
+    }
   }
   await finish();
 }

@@ -36,7 +36,9 @@ export async function present(ctx) {
     clock.allow();
     for (const b of buttons) b.el.disabled = false;
     const keys = buttons.map((b) => b.key).filter(Boolean).join(", ");
-    status.textContent = keys ? t("trial.choose", { keys }) : "";
+    // Touch-only devices get no key hints (their <kbd> labels are hidden by the stylesheet).
+    const touch = document.documentElement.classList.contains("touch-only");
+    status.textContent = keys && !touch ? t("trial.choose", { keys }) : t("trial.choose_touch");
     updateReplay();
   };
   const updateReplay = () => {

@@ -1,0 +1,86 @@
+// headphone_check: the hearing check. Step "calibration": play the reference sound, set the
+// volume, confirm. Steps "huggins" / "antiphase": one three-interval sound (rendered by the
+// server from avlab_core/hearing.py), then choose the interval (click, tap or key 1-3).
+// Records: response ("confirmed", or the interval "1".."3"), rt_ms, replays, the playback log.
+
+import { AnswerClock, h, waitForChoice } from "./common.js";
+
+export const name = "headphone_check";
+
+const INTERVALS = 3;
+
+async function calibration(ctx) {
+  const { item, t } = ctx;
+  const screen = ctx.screen();
+  const play = h("button", { class: "primary", type: "button", id: "calibration-play" }, t("hearing.play"));
+  const volume = h("input", {
+    type: "range", min: "0.05", max: "1", step: "0.05", value: String(ctx.volume()),
+    id: "calibration-volume", "aria-label": t("hearing.volume"),
+  });
+  const confirm = h("button", { class: "primary", type: "button", id: "calibration-confirm", disabled: true },
+    t("hearing.confirm"));
+  ctx.mount(h("div", { class: "trial hearing calibration" },
+    h("h1", { text: t("hearing.calibration_heading") }),
+    h("p", { text: t("hearing.calibration_text") }),
+    screen,
+    h("div", { class: "trial-tools" }, play,
+      h("label", { class: "volume" }, `${t("hearing.volume")} `, volume)),
+    h("div", { class: "trial-tools" }, confirm)));
+  volume.addEventListener("input", () => ctx.setVolume(Number(volume.value)));
+  const clock = new AnswerClock();
+  const log = ctx.newLog();
+  let plays = 0;
+  play.addEventListener("click", async () => {
+    play.disabled = true;
+    try { await ctx.play(item.clips, plays === 0 ? log : ctx.newLog()); } catch (err) { ctx.mediaProblem(err); }
+    plays += 1;
+    play.disabled = false;
+    confirm.disabled = false;
+    clock.allow();
+  });
+  play.focus();
+  const event = await new Promise((resolve) => confirm.addEventListener("click", resolve, { once: true }));
+  ctx.stopMedia();
+  log.volume = ctx.volume();
+  return {
+    response: "confirmed", timed_out: false, rt_ms: clock.rt(event), replays: Math.max(0, plays - 1),
+    presented_at: clock.presentedAt, answered_at: new Date().toISOString(), playback: log,
+  };
+}
+
+async function screening(ctx) {
+  const { item, block, t } = ctx;
+  const screen = ctx.screen();
+  const buttons = Array.from({ length: INTERVALS }, (_, i) => ({
+    value: String(i + 1),
+    key: String(i + 1),
+    el: h("button", { class: "choice", type: "button", disabled: true, "data-choice": String(i + 1) },
+      h("span", { class: "label", text: t("hearing.interval", { n: i + 1 }) }),
+      h("kbd", { text: String(i + 1) })),
+  }));
+  const number = item.position - (block.calibration ? 1 : 0); // 0-based over all attempts
+  ctx.mount(h("div", { class: "trial hearing" },
+    h("p", { class: "muted", id: "hearing-count",
+      text: t("hearing.trial", { n: (number % block.count) + 1, total: block.count }) }),
+    screen,
+    h("p", { class: "prompt", id: "prompt", text: t(`hearing.${item.step}_prompt`) }),
+    h("div", { class: "choices three", role: "group", "aria-label": t(`hearing.${item.step}_prompt`) },
+      ...buttons.map((b) => b.el))));
+  const clock = new AnswerClock();
+  const log = ctx.newLog();
+  const choice = waitForChoice(buttons);
+  try { await ctx.play(item.clips, log); } catch (err) { ctx.mediaProblem(err); }
+  clock.allow();
+  for (const b of buttons) b.el.disabled = false;
+  const outcome = await choice;
+  ctx.stopMedia();
+  return {
+    response: outcome.value, timed_out: false, rt_ms: clock.rt(outcome.event), replays: 0,
+    presented_at: clock.presentedAt, answered_at: new Date().toISOString(), playback: log,
+  };
+}
+
+/** Present one hearing-check item; resolve the answer body. */
+export function present(ctx) {
+  return ctx.item.step === "calibration" ? calibration(ctx) : screening(ctx);
+}
