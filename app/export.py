@@ -214,11 +214,10 @@ def iter_event_rows(session: Session, experiment: Experiment) -> Iterator[list[s
             ),
         )
         .where(Participant.experiment_id == experiment.id)
-        .order_by(
-            Participant.public_id,
-            sa.func.coalesce(ClientEvent.at, ClientEvent.created_at),
-            ClientEvent.id,
-        )
+        # The runner sends a participant's events in the order they happened, so the order of
+        # arrival is that order; ``at`` (moved onto the server's clock by each request's own
+        # delay) can differ by a few milliseconds between events of the same moment.
+        .order_by(Participant.public_id, ClientEvent.id)
         .execution_options(yield_per=2000)
     )
     for event, public_id, block, trial in session.execute(query):

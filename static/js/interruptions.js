@@ -21,14 +21,18 @@ export class EventLog {
   constructor(outbox, seqNow) {
     this.outbox = outbox;
     this.seqNow = seqNow;
+    this.count = 0;
   }
 
   /** Queue one event; resolves once it is stored in the browser. */
   report(kind, detail = {}, seq = this.seqNow()) {
     const key = newKey();
     const body = { key, kind, seq: seq ?? null, detail, at: new Date().toISOString() };
-    // The outbox sends in `seq` order; events without a trial go first.
-    return this.outbox.add({ key, seq: seq ?? -1, body }).catch(() => {});
+    // The outbox sends in the order of its entries' `seq`: for events that is when they
+    // happened (also across reloads), so the server stores them in that order.
+    this.count += 1;
+    const order = Date.now() * 1000 + (this.count % 1000);
+    return this.outbox.add({ key, seq: order, body }).catch(() => {});
   }
 }
 

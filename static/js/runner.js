@@ -464,14 +464,15 @@ async function run() {
   let index = firstUnanswered();
   updateFill();
   const how = navigationType();
-  if (how === "reload") events.report("reload", {}, index >= 0 ? doc.items[index].seq : null);
-  if (how === "back_forward") events.report("back", {}, index >= 0 ? doc.items[index].seq : null);
+  // Awaited one by one, so that events of the same moment keep their order.
+  if (how === "reload") await events.report("reload", {}, index >= 0 ? doc.items[index].seq : null);
+  if (how === "back_forward") await events.report("back", {}, index >= 0 ? doc.items[index].seq : null);
   if (index < 0) { await finish(); return; }
   const resumed = index > 0;
-  if (resumed) events.report("resumed", { answered: index }, doc.items[index].seq);
+  if (resumed) await events.report("resumed", { answered: index }, doc.items[index].seq);
   const mark = marks.resumeAt(doc.items[index].seq);
   if (mark && mark.exposures > 0) {
-    events.report("partial_play", { exposures: mark.exposures }, doc.items[index].seq);
+    await events.report("partial_play", { exposures: mark.exposures }, doc.items[index].seq);
   }
   await checkRequirements();
   preloadFrom(index);
