@@ -25,6 +25,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from avlab_core import hearing
 from avlab_core.definition import (
     ForcedChoiceBlock,
     HeadphoneCheckBlock,
@@ -197,10 +198,19 @@ class HeadphoneCheck(Kind):
 
     def show(self, ctx: Context, sequence: ClipSequence) -> dict[str, Any]:
         trial = ctx.trial
-        doc = {"clips": sequence([trial.target or ""]), "step": "calibration"}
+        doc: dict[str, Any] = {"clips": sequence([trial.target or ""]), "step": "calibration"}
         if trial.attempt is not None:
             assert isinstance(ctx.block, HeadphoneCheckBlock)
-            doc.update(step=trial.levels["test"], attempt=trial.attempt)
+            # Where the three intervals are in the sound (seconds), to light up the one playing.
+            spans = [
+                (i * (hearing.INTERVAL_S + hearing.GAP_S), hearing.INTERVAL_S)
+                for i in range(hearing.INTERVALS)
+            ]
+            doc.update(
+                step=trial.levels["test"],
+                attempt=trial.attempt,
+                intervals=[[start, start + length] for start, length in spans],
+            )
         return doc
 
     def normalise(self, ctx: Context, response: Any) -> str:

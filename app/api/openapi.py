@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from avlab_core.export_contract import EVENT_KINDS
+from avlab_core.kinds import KINDS
 
 ERROR = {"$ref": "#/components/schemas/Error"}
 
@@ -141,7 +142,7 @@ def openapi_document() -> dict[str, Any]:
                     "properties": {
                         "seq": {"type": "integer"},
                         "block": {"type": "string"},
-                        "kind": {"enum": ["forced_choice", "pairwise", "question"]},
+                        "kind": {"enum": list(KINDS)},
                         "position": {"type": "integer"},
                         "practice": {"type": "boolean"},
                         "answered": {"type": "boolean"},
@@ -167,6 +168,15 @@ def openapi_document() -> dict[str, Any]:
                         "answered_at": {"type": ["string", "null"], "format": "date-time"},
                         "sent_at": {"type": ["string", "null"], "format": "date-time"},
                         "playback": {"$ref": "#/components/schemas/Playback"},
+                        "exposures": {
+                            "type": ["integer", "null"],
+                            "minimum": 0,
+                            "description": "times the target began to play before the answer",
+                        },
+                        "interrupted": {
+                            "type": ["boolean", "null"],
+                            "description": "a reload or resume happened during the trial",
+                        },
                     },
                 },
                 "Playback": {
@@ -200,6 +210,10 @@ def openapi_document() -> dict[str, Any]:
                         "total": {"type": "integer"},
                         "completed": {"type": "boolean"},
                         "completion": {"type": ["object", "null"]},
+                        "status": {
+                            "enum": ["started", "completed", "screened_out"],
+                            "description": "the session's state after this answer",
+                        },
                     },
                 },
                 "Event": {
@@ -209,6 +223,17 @@ def openapi_document() -> dict[str, Any]:
                         "kind": {"enum": list(EVENT_KINDS)},
                         "seq": {"type": ["integer", "null"]},
                         "detail": {"type": ["object", "null"]},
+                        "key": {
+                            "type": ["string", "null"],
+                            "pattern": "^[A-Za-z0-9_-]{8,64}$",
+                            "description": "the browser's key: an event sent again is stored once",
+                        },
+                        "at": {
+                            "type": ["string", "null"],
+                            "format": "date-time",
+                            "description": "when it happened (browser clock; moved by sent_at)",
+                        },
+                        "sent_at": {"type": ["string", "null"], "format": "date-time"},
                     },
                 },
             },

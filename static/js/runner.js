@@ -218,7 +218,7 @@ function context(item) {
   return {
     item, block: blockOf(item.block), t, screen, mount,
     newLog: () => { currentLog = newPlaybackLog(); return currentLog; },
-    play: playSequence, stopMedia, mediaProblem, volume, setVolume,
+    play: playSequence, stopMedia, mediaProblem, volume, setVolume, audio,
   };
 }
 
@@ -528,6 +528,7 @@ async function run() {
 run().catch((err) => {
   console.error(err);
   if (document.body.dataset.phase !== "other-tab") {
+    document.body.dataset.phase = "error";
     mount(h("div", { class: "intro", role: "alert" }, h("p", { text: `${t("error.back")} (${err.message || err})` })));
   }
 });

@@ -136,6 +136,14 @@ def live_server(
 
 
 @pytest.fixture
+def full_live_server(
+    database_template: dict[str, Any], tmp_path: Path, tutor_full_dir: Path
+) -> Iterator[LiveServer]:
+    """The shipped tutor study as it is (hearing check included), on the current backend."""
+    yield from serve_study(database_template, tmp_path, tutor_full_dir / "experiment.yaml", 3)
+
+
+@pytest.fixture
 def sqlite_live_server(
     sqlite_template: dict[str, Any], tmp_path: Path, tutor_dir: Path
 ) -> Iterator[LiveServer]:
@@ -147,6 +155,25 @@ def sqlite_live_server(
 def page(browser: Browser) -> Iterator[Page]:
     """A fresh browser context and page; console errors fail the test."""
     context = browser.new_context(viewport={"width": 1000, "height": 820}, locale="sv-SE")
+    page = context.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.set_default_timeout(20_000)
+    yield page
+    context.close()
+    assert not errors, f"errors in the page: {errors}"
+
+
+@pytest.fixture
+def phone_page(browser: Browser) -> Iterator[Page]:
+    """A phone: 390 x 844 CSS pixels, touch only, mobile; console errors fail the test."""
+    context = browser.new_context(
+        viewport={"width": 390, "height": 844},
+        has_touch=True,
+        is_mobile=True,
+        device_scale_factor=2,
+        locale="sv-SE",
+    )
     page = context.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))

@@ -7,9 +7,10 @@ One participant goes through everything in one run; a second fails the hearing c
 from __future__ import annotations
 
 import csv
+import itertools
 import json
-from datetime import datetime, timedelta
 from collections.abc import Iterator
+from datetime import datetime, timedelta
 from pathlib import Path
 from typing import Any
 
@@ -301,7 +302,7 @@ def test_one_participant_meets_every_check_and_the_export_tells(
     # In the order they happened (each `at` is on the server's clock, give or take the delay of
     # its own request).
     times = [datetime.fromisoformat(e["at"].replace("Z", "+00:00")) for e in events]
-    assert all(b - a > timedelta(milliseconds=-50) for a, b in zip(times, times[1:])), times
+    assert all(b - a > timedelta(milliseconds=-50) for a, b in itertools.pairwise(times)), times
 
 
 def test_failing_the_hearing_check_twice_screens_out_with_the_code(

@@ -1,9 +1,10 @@
 """A participant does the whole tutor study in headless Chromium against `avlab serve`.
 
-Once by clicking (with a reload in the middle of Test 1 and a network drop whose answers are
-queued in the browser and delivered afterwards), once by keyboard only. The export afterwards
-must hold exactly 48 + 3 + 2 rows for that participant, with sensible response times and
-playback logs.
+Once on a phone by touch, the shipped study as it is (its hearing check, then Test 1 with a
+reload in the middle and a network drop whose answers are queued in the browser and delivered
+afterwards, Test 2 with the pairwise controls on one row), once by keyboard only on a desktop
+(the tests without the hearing check). The export afterwards must hold exactly 48 + 3 + 2
+rows of the tests for that participant, with sensible response times and playback logs.
 """
 
 from __future__ import annotations
@@ -35,6 +36,35 @@ def stored_answers(server: LiveServer) -> int:
     return int(n or 0)
 
 
+def tap_or_click(page: Page, selector: str, nth: int = 0) -> None:
+    """Tap on a touch device, click elsewhere."""
+    target = page.locator(selector).nth(nth)
+    if page.context.browser and page.evaluate("matchMedia('(pointer: coarse)').matches"):
+        target.tap()
+    else:
+        target.click()
+
+
+def hearing_answers(server: LiveServer, token: str) -> dict[str, str]:
+    """Return seq -> the right answer of a participant's hearing-check items (from the plan)."""
+    from app.extensions import db
+    from app.models import Participant
+    from app.services.definitions import definition_of
+
+    app = server.app()
+    with app.app_context():
+        participant = db.session.scalar(sa.select(Participant).where(Participant.token == token))
+        definition = definition_of(participant.experiment)
+        answers = {
+            str(p.seq): definition.trial(p.block, p.trial).expected or "confirmed"
+            for p in participant.presentations
+            if p.kind == "headphone_check"
+        }
+        db.session.remove()
+        db.engine.dispose()
+    return answers
+
+
 def consent_and_demographics(page: Page, url: str, *, keyboard: bool, shots: bool) -> None:
     """Open the link, accept the consent, answer the demographic questions."""
     page.goto(url)
@@ -45,7 +75,7 @@ def consent_and_demographics(page: Page, url: str, *, keyboard: bool, shots: boo
         page.focus("#consent-accept")
         page.keyboard.press("Enter")
     else:
-        page.click("#consent-accept")
+        tap_or_click(page, "#consent-accept")
     page.wait_for_selector("#demographics")
     if shots:
         screenshot(page, "02-demographics")
@@ -61,7 +91,7 @@ def consent_and_demographics(page: Page, url: str, *, keyboard: bool, shots: boo
         page.fill("input[name=age]", "27")
         page.check("input[name=gender][value=female]")
         page.fill("input[name=native_language]", "svenska")
-        page.click("#demographics-submit")
+        tap_or_click(page, "#demographics-submit")
     page.wait_for_selector("#start")
 
 
@@ -71,7 +101,7 @@ def press_start(page: Page, *, keyboard: bool) -> None:
         page.focus("#start")
         page.keyboard.press("Enter")
     else:
-        page.click("#start")
+        tap_or_click(page, "#start")
 
 
 def phase(page: Page) -> str:
@@ -85,7 +115,23 @@ def wait_phase_change(page: Page, old_phase: str, old_seq: str) -> None:
     )
 
 
-def step(page: Page, *, keyboard: bool, shots: set[str]) -> str:
+def one_row(page: Page, selector: str) -> bool:
+    """Return whether the elements matched sit side by side on one row, inside the viewport."""
+    boxes = [
+        page.locator(selector).nth(i).bounding_box() for i in range(page.locator(selector).count())
+    ]
+    width = page.viewport_size["width"] if page.viewport_size else 10_000
+    return (
+        len(boxes) >= 2
+        and all(b is not None for b in boxes)
+        and max(b["y"] for b in boxes) - min(b["y"] for b in boxes) < 2
+        and all(b["x"] >= 0 and b["x"] + b["width"] <= width for b in boxes)
+    )
+
+
+def step(
+    page: Page, *, keyboard: bool, shots: set[str], hearing: dict[str, str] | None = None
+) -> str:
     """Do whatever the page asks next (begin a block, answer a trial); return the phase."""
     page.wait_for_function(
         "['intro', 'trial', 'questions', 'complete', 'finishing']"
@@ -101,19 +147,37 @@ def step(page: Page, *, keyboard: bool, shots: set[str]) -> str:
             page.focus("#begin")
             page.keyboard.press("Enter")
         else:
-            page.click("#begin")
+            tap_or_click(page, "#begin")
+    elif current == "trial" and page.query_selector("#calibration-play"):
+        tap_or_click(page, "#calibration-play")
+        page.wait_for_selector("#calibration-confirm:not([disabled])", timeout=30_000)
+        if "calibration" not in shots:
+            shots.add("calibration")
+            screenshot(page, "04-hearing-calibration")
+        tap_or_click(page, "#calibration-confirm")
+    elif current == "trial" and page.query_selector(".trial.hearing"):
+        page.wait_for_selector("button.choice:not([disabled])", timeout=30_000)
+        if "hearing" not in shots:
+            shots.add("hearing")
+            screenshot(page, "04-hearing-trial")
+        assert hearing is not None, "this run has no hearing check answers"
+        tap_or_click(page, f"button.choice[data-choice='{hearing[seq]}']")
     elif current == "trial":
         kind = "pairwise" if page.query_selector(".trial.pairwise") else "forced_choice"
         page.wait_for_selector("button.choice:not([disabled])", timeout=30_000)
         if kind not in shots:
             shots.add(kind)
             screenshot(page, f"05-{kind}")
+            if kind == "pairwise":
+                # On a phone too, the two play buttons and the two answers each share a row.
+                assert one_row(page, ".sides button.replay"), "play buttons wrap"
+                assert one_row(page, ".pairwise button.choice"), "answer buttons wrap"
         n = N_CHOICES if kind == "forced_choice" else 2
         index = int(seq) % n
         if keyboard:
             page.keyboard.press(str(index + 1))
         else:
-            page.locator("button.choice").nth(index).click()
+            tap_or_click(page, "button.choice", index)
     elif current == "questions":
         if "questions" not in shots:
             shots.add("questions")
@@ -126,9 +190,9 @@ def step(page: Page, *, keyboard: bool, shots: set[str]) -> str:
             page.focus("#questions-submit")
             page.keyboard.press("Enter")
         else:
-            page.check("input[name=q-would_use][value=no]")
+            tap_or_click(page, "input[name=q-would_use][value=no]")
             page.fill("textarea[name=q-comments]", "Intressant test.")
-            page.click("#questions-submit")
+            tap_or_click(page, "#questions-submit")
     else:
         return current
     wait_phase_change(page, current, seq)
@@ -139,10 +203,12 @@ def progress_text(page: Page) -> str:
     return page.inner_text("#progress")
 
 
-def run_to_end(page: Page, *, keyboard: bool, shots: set[str]) -> None:
+def run_to_end(
+    page: Page, *, keyboard: bool, shots: set[str], hearing: dict[str, str] | None = None
+) -> None:
     """Step until the completion page shows."""
     for _ in range(200):
-        if step(page, keyboard=keyboard, shots=shots) == "complete":
+        if step(page, keyboard=keyboard, shots=shots, hearing=hearing) == "complete":
             return
         if phase(page) == "finishing":
             page.wait_for_selector("#complete", timeout=30_000)
@@ -168,7 +234,7 @@ def export_rows(server: LiveServer, out: Path) -> list[dict[str, str]]:
 
 def check_participant_rows(rows: list[dict[str, str]], participant: str) -> None:
     """Exactly 48 + 3 + 2 rows, complete and sensible, for this participant."""
-    mine = [r for r in rows if r["participant"] == participant]
+    mine = [r for r in rows if r["participant"] == participant and r["block"] != "hearing"]
     blocks = [r["block"] for r in mine]
     assert blocks.count("identification") == 48
     assert blocks.count("preference") == 3
@@ -189,22 +255,30 @@ def check_participant_rows(rows: list[dict[str, str]], participant: str) -> None
         assert r["first"] in (f"{r['pair']}_bimodal", f"{r['pair']}_unimodal")
 
 
-def test_click_through_with_reload_and_network_drop(
-    live_server: LiveServer, page: Page, tmp_path: Path
+def test_phone_by_touch_with_hearing_check_reload_and_network_drop(
+    full_live_server: LiveServer, phone_page: Page, tmp_path: Path
 ):
+    live_server, page = full_live_server, phone_page
     url = f"{live_server.url}/p/{live_server.tokens[0]}"
     shots: set[str] = set()
     consent_and_demographics(page, url, keyboard=False, shots=True)
+    hearing = hearing_answers(live_server, live_server.tokens[0])
     screenshot(page, "03-start")
     press_start(page, keyboard=False)
-    # Practice trial and ten test trials, then a reload in the middle of Test 1.
+    # The hearing check (calibration and six trials, all right: the second attempt is
+    # dropped), the practice trial and ten test trials, then a reload in the middle of Test 1.
     while not progress_text(page).startswith("Fråga 11 "):
-        step(page, keyboard=False, shots=shots)
+        step(page, keyboard=False, shots=shots, hearing=hearing)
+    assert not page.evaluate("[...document.querySelectorAll('kbd')].some(k => k.offsetParent)")
+    assert "tangenterna" not in page.inner_text("#trial-status")
     page.wait_for_function("document.getElementById('save-status').dataset.pending === '0'")
-    assert stored_answers(live_server) == 11
+    assert stored_answers(live_server) == 7 + 11
     page.reload()
     page.wait_for_selector("#start")
     assert "Välkommen tillbaka" in page.inner_text("main")
+    # The progress bar shows what is done, before the first trial after the resume.
+    fill = page.evaluate("parseFloat(document.getElementById('progress-fill').style.width)")
+    assert fill == round(100 * 18 / (7 + 49 + 3 + 2))
     press_start(page, keyboard=False)
     page.wait_for_selector("button.choice:not([disabled])", timeout=30_000)
     assert progress_text(page) == "Fråga 11 av 48", "resumed at the first unanswered trial"
@@ -216,21 +290,25 @@ def test_click_through_with_reload_and_network_drop(
     page.wait_for_function("document.getElementById('save-status').dataset.pending === '3'")
     page.wait_for_selector("#save-status.offline")
     screenshot(page, "07-offline")
-    assert stored_answers(live_server) == 11
+    assert stored_answers(live_server) == 7 + 11
     page.context.set_offline(False)
     page.wait_for_function(
         "document.getElementById('save-status').dataset.pending === '0'", timeout=30_000
     )
-    assert stored_answers(live_server) == 14
+    assert stored_answers(live_server) == 7 + 14
 
     run_to_end(page, keyboard=False, shots=shots)
     assert page.inner_text("#completion-code") == "LINKOPING-2026"
     screenshot(page, "08-complete")
-    assert shots >= {"intro", "forced_choice", "pairwise", "questions"}
-    assert stored_answers(live_server) == 1 + 48 + 3 + 2
+    assert shots >= {"intro", "calibration", "hearing", "forced_choice", "pairwise", "questions"}
+    assert stored_answers(live_server) == 7 + 1 + 48 + 3 + 2
 
     rows = export_rows(live_server, tmp_path / "export")
     check_participant_rows(rows, "P0001")
+    hearing_rows = [r for r in rows if r["kind"] == "headphone_check"]
+    assert len(hearing_rows) == 7 and all(r["correct"] == "true" for r in hearing_rows[1:])
+    with open(tmp_path / "export" / "participants.csv", encoding="utf-8") as fh:
+        assert next(csv.DictReader(fh))["hearing_check"] == "pass"
     comments = [r for r in rows if r["trial"] == "comments"]
     assert comments[0]["response"] == "Intressant test."
 

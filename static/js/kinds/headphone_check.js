@@ -69,7 +69,18 @@ async function screening(ctx) {
   const clock = new AnswerClock();
   const log = ctx.newLog();
   const choice = waitForChoice(buttons);
+  // Light up the interval being played, so "sound 2" means the same to everybody.
+  const player = ctx.audio;
+  const light = () => {
+    const now = player.currentTime;
+    (item.intervals || []).forEach(([start, end], i) => {
+      buttons[i].el.classList.toggle("now", now >= start && now < end);
+    });
+  };
+  player.addEventListener("timeupdate", light);
   try { await ctx.play(item.clips, log); } catch (err) { ctx.mediaProblem(err); }
+  player.removeEventListener("timeupdate", light);
+  for (const b of buttons) b.el.classList.remove("now");
   clock.allow();
   for (const b of buttons) b.el.disabled = false;
   const outcome = await choice;
