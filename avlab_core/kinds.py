@@ -40,7 +40,16 @@ MAX_TEXT_ANSWER = 5000
 
 
 class AnswerInvalid(ValueError):
-    """An answer that does not fit its trial; the message says why."""
+    """An answer that does not fit its trial; the message says why.
+
+    ``key`` and ``values`` name the problem for translation (``problem.*`` in the app's
+    catalogues), so that a page can say it in the study's language with the question's text.
+    """
+
+    def __init__(self, message: str, key: str = "", **values: Any) -> None:
+        super().__init__(message)
+        self.key = key
+        self.values = values
 
 
 @dataclass(frozen=True)
@@ -250,43 +259,63 @@ def normalise_question_answer(question: Question, response: Any) -> str:
     """Check an answer to a question (demographic or questionnaire) and return it as text."""
     if response is None or (isinstance(response, str) and not response.strip()):
         if question.required:
-            raise AnswerInvalid(f"{question.id}: an answer is required")
+            raise AnswerInvalid(f"{question.id}: an answer is required", "problem.required")
         return ""
     if question.type == "yes_no":
         if response not in ("yes", "no"):
-            raise AnswerInvalid(f"{question.id}: answer 'yes' or 'no', not {response!r}")
+            raise AnswerInvalid(
+                f"{question.id}: answer 'yes' or 'no', not {response!r}", "problem.not_an_option"
+            )
         return str(response)
     if question.type == "choice":
         ids = [o.id for o in question.options]
         if response not in ids:
-            raise AnswerInvalid(f"{question.id}: must be one of {', '.join(ids)}")
+            raise AnswerInvalid(
+                f"{question.id}: must be one of {', '.join(ids)}", "problem.not_an_option"
+            )
         return str(response)
     if question.type in ("number", "scale"):
         # JSON true/false would pass float() as 1/0; they are not numbers a participant typed.
+        not_a_number = AnswerInvalid(
+            f"{question.id}: {response!r} is not a number", "problem.not_a_number"
+        )
         if isinstance(response, bool):
-            raise AnswerInvalid(f"{question.id}: {response!r} is not a number")
+            raise not_a_number
         try:
             value = float(response)
         except (TypeError, ValueError):
-            raise AnswerInvalid(f"{question.id}: {response!r} is not a number") from None
+            raise not_a_number from None
         if not math.isfinite(value):
-            raise AnswerInvalid(f"{question.id}: {response!r} is not a number")
+            raise not_a_number
         if question.type == "scale" and value != int(value):
-            raise AnswerInvalid(f"{question.id}: a scale answer is a whole number")
+            raise AnswerInvalid(
+                f"{question.id}: a scale answer is a whole number", "problem.whole_number"
+            )
         if (question.min is not None and value < question.min) or (
             question.max is not None and value > question.max
         ):
             low = "" if question.min is None else f"{question.min:g}"
             high = "" if question.max is None else f"{question.max:g}"
-            raise AnswerInvalid(f"{question.id}: {value:g} is outside {low}..{high}")
+            raise AnswerInvalid(
+                f"{question.id}: {value:g} is outside {low}..{high}",
+                "problem.outside",
+                low=low,
+                high=high,
+            )
         # Whole numbers without ".0"; others in the shortest form that reads back exactly
         # (``:g`` would keep only 6 significant digits).
         return str(int(value)) if value.is_integer() else repr(value)
     if not isinstance(response, str):
-        raise AnswerInvalid(f"{question.id}: the answer must be text, not {response!r}")
+        raise AnswerInvalid(
+            f"{question.id}: the answer must be text, not {response!r}", "problem.not_an_option"
+        )
     text = response
     if len(text) > MAX_TEXT_ANSWER:
-        raise AnswerInvalid(f"{question.id}: at most {MAX_TEXT_ANSWER} characters")
+        raise AnswerInvalid(
+            f"{question.id}: at most {MAX_TEXT_ANSWER} characters",
+            "problem.too_long",
+            n=MAX_TEXT_ANSWER,
+        )
     return text
 
 

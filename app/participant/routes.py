@@ -18,7 +18,7 @@ from werkzeug.wrappers import Response as WerkzeugResponse
 
 from app.errors import ApiError
 from app.extensions import db, limiter
-from app.i18n import catalogue
+from app.i18n import DEFAULT_LANGUAGE, catalogue, languages
 from app.models import Experiment, Participant, RecruitmentLink
 from app.participant import bp
 from app.runner_payload import question_doc
@@ -26,6 +26,11 @@ from app.services import participants as svc
 from app.services.definitions import definition_of
 
 EXTERNAL_ID_PARAMS = ("pid", "PROLIFIC_PID", "participant", "workerId")
+
+
+def browser_language() -> str:
+    """Return the shipped language the browser prefers (for pages of no known study)."""
+    return request.accept_languages.best_match(languages(), default=DEFAULT_LANGUAGE) or "en"
 
 
 def _token_limit() -> str:
@@ -39,7 +44,7 @@ def _join_limit() -> str:
 def _participant(token: str) -> Participant:
     participant = svc.by_token(db.session, token)
     if participant is None:
-        g.language = "en"
+        g.language = browser_language()
         abort(404, description="not_found")
     g.language = participant.experiment.language
     return participant
@@ -129,7 +134,7 @@ def join(token: str) -> WerkzeugResponse:
     """Mint (or find again) a participant for an open recruitment link and send them on."""
     link = db.session.scalar(sa.select(RecruitmentLink).where(RecruitmentLink.token == token))
     if link is None:
-        g.language = "en"
+        g.language = browser_language()
         abort(404, description="not_found")
     experiment = db.session.get(Experiment, link.experiment_id)
     assert experiment is not None

@@ -12,6 +12,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app.errors import ApiError
+from app.i18n import translate
 from app.models import Answer, Experiment, Participant, Presentation, RecruitmentLink, utcnow
 from app.services.definitions import definition_of
 from avlab_core.design import build_plan, choose_list, new_seed
@@ -151,18 +152,32 @@ def give_consent(session: Session, participant: Participant) -> None:
 
 
 def check_demographics(participant: Participant, answers: Mapping[str, Any]) -> dict[str, str]:
-    """Validate the demographic answers against the definition; raise ApiError(422)."""
+    """Validate the demographic answers against the definition; raise ApiError(422).
+
+    The message is in the study's language and names each question by its text.
+    """
     definition = definition_of(participant.experiment)
+    language = definition.spec.language
     clean: dict[str, str] = {}
     problems = []
     for question in definition.spec.demographics:
         try:
             clean[question.id] = normalise_question_answer(question, answers.get(question.id))
         except AnswerInvalid as exc:
-            problems.append(str(exc))
+            problem = translate(language, exc.key, **exc.values) if exc.key else str(exc)
+            problems.append(
+                translate(language, "error.invalid_answer", question=question.text, problem=problem)
+            )
     unknown = sorted(set(answers) - {q.id for q in definition.spec.demographics})
     if unknown:
-        problems.append(f"unknown question(s): {', '.join(unknown)}")
+        problems.append(
+            translate(
+                language,
+                "error.invalid_answer",
+                question=", ".join(unknown),
+                problem=translate(language, "problem.unknown"),
+            )
+        )
     if problems:
         raise ApiError(422, "invalid_demographics", "; ".join(problems))
     return clean

@@ -58,7 +58,10 @@ def test_bad_demographics_are_refused_with_the_reason(client, tutor, participant
     )
     assert response.status_code == 422
     text = response.get_data(as_text=True)
-    assert "age: 7 is outside 16..99" in text and "gender: must be one of" in text
+    # In the study's language, each question named by its text (not its id).
+    assert "Ålder: ange ett tal från 16 till 99" in text
+    assert "Kön: välj ett av alternativen" in text
+    assert "age" not in text.split("Kontrollera dina svar:")[1].split("</p>")[0]
     participant = db.session.scalar(sa.select(Participant).where(Participant.token == token))
     assert participant.status == "consented" and participant.seed is None
     assert db.session.scalar(sa.select(sa.func.count()).select_from(Presentation)) == 0

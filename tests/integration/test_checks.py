@@ -1,0 +1,281 @@
+"""The checks through the real routes: hearing check outcomes, client events, catch trials and
+participant-level exclusions, the export's new files and columns, import messages."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Any
+
+import pytest
+import sqlalchemy as sa
+
+from app.export import write_export
+from app.extensions import db
+from app.media import MediaStore
+from app.models import Answer, ClientEvent, Participant, Presentation
+from app.services.experiments import import_experiment, stated_minutes
+from tests.conftest import hearing_answer
+
+ONLY_HEARING = """\
+slug: hearing-only
+title: Hearing only
+language: en
+consent: A hearing check. It takes about 2 minutes.
+blocks:
+  - id: hearing
+    kind: headphone_check
+    test: both
+    trials: 2
+    pass_score: 2
+    attempts: 2
+    on_fail: {on_fail}
+  - id: exit
+    kind: questionnaire
+    questions:
+      - {{id: fine, type: yes_no, text: All fine?}}
+exclusions:
+  - {{rule: hearing_check_failed}}
+screen_out: {{code: NOPE-1, message: Headphones are needed.}}
+"""
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture
+def tutor_full(app: Any, tutor_full_dir: Path, owner: Any) -> Any:
+    """The shipped tutor study (hearing check first) imported with placeholder media."""
+    store = MediaStore(Path(app.config["MEDIA_FOLDER"]))
+    return import_experiment(
+        db.session, tutor_full_dir / "experiment.yaml", owner=owner, store=store
+    ).experiment
+
+
+def _import_text(app: Any, owner: Any, tmp_path: Path, text: str) -> Any:
+    path = tmp_path / "experiment.yaml"
+    path.write_text(text, encoding="utf-8")
+    store = MediaStore(Path(app.config["MEDIA_FOLDER"]))
+    return import_experiment(db.session, path, owner=owner, store=store)
+
+
+def _items(participants: Any, token: str, kind: str) -> list[dict[str, Any]]:
+    return [
+        i for i in participants.session(token)["items"] if i["kind"] == kind and not i["answered"]
+    ]
+
+
+def _answer_attempt(participants: Any, token: str, *, right: bool) -> dict[str, Any]:
+    """Answer the calibration (if due) and the next attempt; return the last reply."""
+    items = _items(participants, token, "headphone_check")
+    reply: dict[str, Any] = {}
+    attempt = None
+    for item in items:
+        if attempt is not None and item.get("attempt") != attempt:
+            break
+        attempt = item.get("attempt") or attempt
+        response = hearing_answer(token, item["seq"], right=right or item["step"] == "calibration")
+        r = participants.answer(token, item["seq"], response)
+        assert r.status_code == 201, r.get_json()
+        reply = r.get_json()
+    return reply
+
+
+def test_passing_the_hearing_check_drops_the_second_attempt(
+    tutor_full, participants, client, tmp_path
+):
+    token = participants.started(tutor_full)
+    doc = participants.session(token)
+    assert doc["total"] == 1 + 12 + 49 + 3 + 2
+    hearing = [i for i in doc["items"] if i["kind"] == "headphone_check"]
+    assert hearing[0]["step"] == "calibration" and hearing[1]["step"] == "huggins"
+    assert all(len(i["clips"]) == 1 and i["clips"][0]["mime"] == "audio/wav" for i in hearing)
+    # Nothing in the runner's document gives the right interval away.
+    assert "expected" not in str(hearing) and "a1-huggins" not in str(doc)
+    wrong = participants.answer(token, hearing[1]["seq"], "4")
+    assert wrong.status_code == 409  # the calibration comes first
+    reply = _answer_attempt(participants, token, right=True)
+    assert reply["status"] == "started" and reply["total"] == 1 + 6 + 49 + 3 + 2
+    participant = db.session.scalar(sa.select(Participant).where(Participant.token == token))
+    db.session.refresh(participant)
+    assert participant.hearing_check == "pass"
+    assert participants.complete(token)["completed"] is True
+    write_export(db.session, tutor_full, tmp_path / "out")
+    rows = [r for r in _rows(tmp_path / "out" / "answers.csv") if r["kind"] == "headphone_check"]
+    assert [r["trial"] for r in rows][0] == "calibration" and len(rows) == 7
+    assert {r["correct"] for r in rows[1:]} == {"true"} and rows[0]["response"] == "confirmed"
+    assert _rows(tmp_path / "out" / "participants.csv")[0]["hearing_check"] == "pass"
+
+
+def test_failing_twice_screens_out_and_nothing_more_is_taken(tutor_full, participants, client):
+    token = participants.started(tutor_full)
+    first = _answer_attempt(participants, token, right=False)
+    assert first["status"] == "started"  # a second try
+    second = _answer_attempt(participants, token, right=False)
+    assert second["status"] == "screened_out" and second["completed"] is False
+    later = participants.session(token)
+    assert later["status"] == "screened_out" and later["screen_out"]["code"] == "LINKOPING-NOHP"
+    item = next(i for i in later["items"] if not i["answered"])
+    refused = participants.answer(token, item["seq"], "angry")
+    assert refused.status_code == 409
+    page = client.get(f"/p/{token}").get_data(as_text=True)
+    assert "LINKOPING-NOHP" in page and "hörlurstestet gick inte igenom" in page
+
+
+def test_a_wrong_interval_is_refused_with_the_reason(tutor_full, participants):
+    token = participants.started(tutor_full)
+    calibration = _items(participants, token, "headphone_check")[0]
+    bad = participants.answer(token, calibration["seq"], "yes")
+    assert bad.status_code == 422 and "confirmed" in bad.get_json()["message"]
+    assert participants.answer(token, calibration["seq"], "confirmed").status_code == 201
+    trial = _items(participants, token, "headphone_check")[0]
+    bad = participants.answer(token, trial["seq"], "4")
+    assert bad.status_code == 422 and "'1', '2' or '3'" in bad.get_json()["message"]
+
+
+def test_failing_with_continue_goes_on_flagged_and_is_excluded(app, owner, participants, tmp_path):
+    experiment = _import_text(
+        app, owner, tmp_path, ONLY_HEARING.format(on_fail="continue")
+    ).experiment
+    token = participants.started(experiment)
+    _answer_attempt(participants, token, right=False)
+    reply = _answer_attempt(participants, token, right=False)
+    assert reply["status"] == "started"
+    assert participants.complete(token)["completed"] is True
+    write_export(db.session, experiment, tmp_path / "out")
+    people = _rows(tmp_path / "out" / "participants.csv")
+    assert (people[0]["hearing_check"], people[0]["status"]) == ("fail", "completed")
+    rows = _rows(tmp_path / "out" / "answers.csv")
+    # `both`: each attempt runs the Huggins and the antiphase trials.
+    hearing = [r for r in rows if r["kind"] == "headphone_check"]
+    assert len(hearing) == 1 + 2 * (2 + 2) and {r["correct"] for r in hearing[1:]} == {"false"}
+    assert {r["trial"].split("-")[1] for r in hearing[1:]} == {"huggins", "antiphase"}
+    # Questionnaire rows keep no exclusion; the hearing rows are checks, not data.
+    assert [r["excluded"] for r in rows if r["kind"] == "question"] == [""]
+
+
+def test_events_are_stored_once_on_the_servers_clock_and_exported_in_order(
+    tutor, participants, tmp_path
+):
+    token = participants.started(tutor)
+    item = participants.session(token)["items"][2]
+    headers = {"X-Avlab-Token": token}
+    body = {
+        "kind": "reload",
+        "seq": item["seq"],
+        "key": "event-key-0001",
+        "at": "2026-12-11T10:00:00.000Z",
+        "sent_at": "2026-12-11T10:00:05.000Z",  # 5 s after it happened, on the browser's clock
+        "detail": {},
+    }
+    client = participants.client
+    assert client.post("/api/events", json=body, headers=headers).status_code == 201
+    assert client.post("/api/events", json=body, headers=headers).status_code == 201  # retry
+    second = {**body, "kind": "partial_play", "key": "event-key-0002", "detail": {"exposures": 1}}
+    assert client.post("/api/events", json=second, headers=headers).status_code == 201
+    assert db.session.scalar(sa.select(sa.func.count()).select_from(ClientEvent)) == 2
+    bad = client.post("/api/events", json={**body, "kind": "coffee"}, headers=headers)
+    assert bad.status_code == 422 and "partial_play" in bad.get_json()["message"]
+    bad = client.post("/api/events", json={**body, "key": "x"}, headers=headers)
+    assert bad.status_code == 422
+    event = db.session.scalar(sa.select(ClientEvent).where(ClientEvent.key == "event-key-0001"))
+    # Happened 5 s before it was sent, whatever the browser's clock says.
+    assert abs((event.created_at - event.at).total_seconds() - 5) < 2
+    write_export(db.session, tutor, tmp_path / "out")
+    events = _rows(tmp_path / "out" / "events.csv")
+    assert list(events[0]) == ["participant", "at", "kind", "block", "trial", "detail"]
+    presentation = db.session.scalar(sa.select(Presentation).where(Presentation.seq == item["seq"]))
+    assert [(e["kind"], e["trial"], e["detail"]) for e in events] == [
+        ("reload", presentation.trial, ""),
+        ("partial_play", presentation.trial, '{"exposures": 1}'),
+    ]
+    assert {e["block"] for e in events} == {"identification"}
+
+
+def test_exposures_and_interruptions_are_stored_and_exported(tutor, participants, tmp_path):
+    token = participants.started(tutor)
+    items = participants.session(token)["items"]
+    participants.answer(token, items[0]["seq"], "sad", exposures=2, interrupted=True)
+    participants.answer(token, items[1]["seq"], "sad", exposures=1, interrupted=False)
+    bad = participants.answer(token, items[2]["seq"], "sad", exposures=-1)
+    assert bad.status_code == 422 and "exposures" in bad.get_json()["message"]
+    bad = participants.answer(token, items[2]["seq"], "sad", interrupted="yes")
+    assert bad.status_code == 422 and "interrupted" in bad.get_json()["message"]
+    stored = db.session.scalars(sa.select(Answer).order_by(Answer.id)).all()
+    assert [(a.exposures, a.interrupted) for a in stored] == [(2, True), (1, False)]
+    write_export(db.session, tutor, tmp_path / "out")
+    row = _rows(tmp_path / "out" / "answers.csv")[0]
+    assert (row["exposures"], row["interrupted"]) == ("1", "false")
+
+
+CATCH = """\
+slug: catch
+title: Catch
+language: en
+consent: Catch trials.
+media:
+  a: {video: a.webm}
+blocks:
+  - id: judge
+    kind: forced_choice
+    choices: [{id: happy, label: Happy}, {id: sad, label: Sad}]
+    trials:
+      - {id: plain, target: a}
+      - {id: catch1, target: a, catch: happy}
+      - {id: catch2, target: a, catch: sad}
+    order: {shuffle: false}
+exclusions:
+  - {rule: catch_failed_over, max: 1}
+  - {rule: interrupted}
+"""
+
+
+def test_catch_failures_over_the_limit_exclude_the_participant(app, owner, participants, tmp_path):
+    from app.demo import make_placeholder_media
+    from avlab_core.definition import load_definition
+
+    make_placeholder_media(load_definition(CATCH), tmp_path, target_seconds=0.2)
+    experiment = _import_text(app, owner, tmp_path, CATCH).experiment
+    careful, careless = participants.started(experiment), participants.started(experiment)
+    answers = {careful: ["sad", "happy", "happy"], careless: ["happy", "sad", "happy"]}
+    for token, responses in answers.items():
+        for item, response in zip(participants.session(token)["items"], responses, strict=True):
+            assert participants.answer(token, item["seq"], response).status_code == 201
+    write_export(db.session, experiment, tmp_path / "out")
+    rows = {(r["participant"], r["trial"]): r for r in _rows(tmp_path / "out" / "answers.csv")}
+    assert rows[("P0001", "plain")]["excluded"] == ""  # one failed catch: within the limit
+    assert rows[("P0002", "plain")]["excluded"] == "catch_failed_over"  # two failed
+    for who in ("P0001", "P0002"):
+        catch1, plain = rows[(who, "catch1")], rows[(who, "plain")]
+        assert (catch1["catch"], catch1["excluded"]) == ("true", "catch_trial")
+        assert (plain["catch"], plain["correct"]) == ("", "")
+    assert rows[("P0001", "catch1")]["correct"] == "true"
+    assert rows[("P0002", "catch2")]["correct"] == "false"
+
+
+def test_import_says_how_many_complete_the_balance_and_warns_on_duration(
+    app, owner, tutor_dir, tmp_path
+):
+    result = import_experiment(
+        db.session,
+        tutor_dir / "experiment.yaml",
+        owner=owner,
+        store=MediaStore(Path(app.config["MEDIA_FOLDER"])),
+    )
+    assert result.balance == {"main": 2} and result.warnings == []
+    text = (tutor_dir / "experiment.yaml").read_text(encoding="utf-8")
+    short = text.replace("ungefär 20 minuter", "ungefär 0,5 minuter").replace(
+        "slug: tutor", "slug: t2"
+    )
+    (tutor_dir / "short.yaml").write_text(short, encoding="utf-8")
+    result = import_experiment(
+        db.session,
+        tutor_dir / "short.yaml",
+        owner=owner,
+        store=MediaStore(Path(app.config["MEDIA_FOLDER"])),
+    )
+    assert len(result.warnings) == 1 and "more than the 0.5 minutes" in result.warnings[0]
+    assert stated_minutes("Testet tar ungefär 20 minuter.") == 20
+    assert stated_minutes("It takes 7.5 min") == 7.5 and stated_minutes("Short.") is None
