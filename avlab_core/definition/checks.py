@@ -103,6 +103,13 @@ def _check_forced_choice(
             seen.add(t.id)
             _check_levels(spec, t.levels, at, f"trial {t.id}", report)
             _check_clips(t, at, f"trial {t.id}", clips, report)
+            right = t.levels.get(block.feedback or "") if section == "practice" else None
+            if right is not None and t.catch is None and right not in choice_ids:
+                report(
+                    at + ("levels", block.feedback),
+                    f"feedback takes the right answer from {block.feedback}, but {right!r} "
+                    f"is not one of the choices ({', '.join(choice_ids)})",
+                )
             if t.catch is not None and t.catch not in choice_ids:
                 report(
                     at + ("catch",),

@@ -807,6 +807,62 @@ MISTAKES = [
         "Deux",
         "'label' appears twice",
     ),
+    mistake(
+        "catch-answer-not-a-choice",
+        "        target: clip_b_x",
+        "        target: clip_b_x\n        catch: middle",
+        "blocks[1].trials[0].catch",
+        "catch: middle",
+        "catch answer 'middle' is not one of the choices (left, right)",
+    ),
+    mistake(
+        "feedback-unknown-factor",
+        "  - id: listed\n    kind: forced_choice",
+        "  - id: listed\n    kind: forced_choice\n    feedback: mood",
+        "blocks[1].feedback",
+        "feedback: mood",
+        "feedback names unknown factor 'mood'",
+    ),
+    mistake(
+        "breaks-every-zero",
+        "  - id: listed\n    kind: forced_choice",
+        "  - id: listed\n    kind: forced_choice\n    breaks: {every: 0}",
+        "blocks[1].breaks.every",
+        "breaks: {every: 0}",
+        "greater than or equal to 1",
+    ),
+    mistake(
+        "hearing-pass-score-over-trials",
+        "blocks:\n",
+        "blocks:\n  - {id: hear, kind: headphone_check, trials: 4, pass_score: 5}\n",
+        "blocks[0].pass_score",
+        "id: hear",
+        "pass_score (5) is more than the 4 trials",
+    ),
+    mistake(
+        "hearing-unknown-test",
+        "blocks:\n",
+        "blocks:\n  - {id: hear, kind: headphone_check, test: loudness}\n",
+        "blocks[0].test",
+        "id: hear",
+        "huggins",
+    ),
+    mistake(
+        "catch-rule-needs-max",
+        "  - rule: stalls_over\n    max: 3",
+        "  - rule: catch_failed_over",
+        "exclusions[0]",
+        "rule: catch_failed_over",
+        "rule catch_failed_over needs `max`",
+    ),
+    mistake(
+        "requirements-unknown-device",
+        "completion:",
+        "requirements: {devices: [watch]}\ncompletion:",
+        "requirements.devices[0]",
+        "requirements:",
+        "desktop",
+    ),
 ]
 
 
@@ -975,3 +1031,39 @@ def test_factorial_expands_to_product_of_levels(design: list[tuple[str, list[str
     )
     assert all(t.target in definition.clips for t in trials)
     assert definition.factor_names == tuple(name for name, _ in design)
+
+
+def test_checks_keys_expand_into_trials_and_clips() -> None:
+    text = variant(
+        (
+            "blocks:\n",
+            "blocks:\n  - {id: hear, kind: headphone_check, test: both, trials: 2, "
+            "pass_score: 2, attempts: 2}\n",
+        ),
+        ("        target: clip_b_x", "        target: clip_b_x\n        catch: left"),
+        (
+            "  - id: listed\n    kind: forced_choice",
+            "  - id: listed\n    kind: forced_choice\n    breaks: {every: 16}",
+        ),
+    )
+    defn = load_definition(text)
+    hear = defn.trials["hear"]
+    assert [t.id for t in hear] == [
+        "calibration",
+        *(f"a{a}-{test}-{i}" for a in (1, 2) for test in ("huggins", "antiphase") for i in (1, 2)),
+    ]
+    assert hear[0].expected is None and all(t.expected in ("1", "2", "3") for t in hear[1:])
+    generated = {c.id: c.generated for c in defn.clips.values() if c.generated}
+    assert len(generated) == 9 and generated["hear.calibration"] == ("calibration", 0)
+    assert {g[0] for g in generated.values()} == {"calibration", "huggins", "antiphase"}
+    catch = defn.trial("listed", "t1")
+    assert catch.catch and catch.expected == "left"
+    assert defn.block("listed").breaks.every == 16
+    # Feedback names the factor whose level is the right answer: it must be a choice.
+    wrong = variant(("        target: clip_b_y", "        target: clip_b_y\n    feedback: visual"))
+    assert_issue(
+        problems(wrong),
+        "blocks[0].practice[0].levels.visual",
+        line_of(wrong, "visual: y"),
+        "'y' is not one of the choices (one, two)",
+    )

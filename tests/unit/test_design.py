@@ -611,3 +611,47 @@ def test_only_the_lists_blocks_are_planned():
 def test_build_plan_refuses_a_negative_seed():
     with pytest.raises(ValueError):
         build_plan(tutor(), seed=-1, participant_index=0)
+
+
+def test_block_order_choice_order_and_ab_sides_are_crossed_not_confounded():
+    defn = tutor(
+        TUTOR_MAX_RUN,
+        ("choice_order: fixed", "choice_order: counterbalanced"),
+        ("block_order: fixed", "block_order: counterbalanced"),
+    )
+    from avlab_core.design import counterbalancing_schemes, participants_for_balance
+
+    assert counterbalancing_schemes(defn) == {
+        "block_order": 2,  # identification and preference (the hearing check stays first)
+        "choice_order:identification": 4,
+        "ab": 2,
+    }
+    assert participants_for_balance(defn) == {"main": 16}
+
+    def scheme_rows(p: int) -> tuple[tuple[str, ...], tuple[str, ...], str]:
+        plan = build_plan(defn, seed=11, participant_index=p)
+        first = next(i.first for i in plan.items if i.block == "preference" and i.trial == "happy")
+        assert plan.block_order[0] == "hearing" and plan.block_order[-1] == "exit"
+        return plan.block_order, plan.choice_orders["identification"], first or ""
+
+    for start in (0, 16, 5):  # any 16 consecutive participants complete the set
+        rows = [scheme_rows(p) for p in range(start, start + 16)]
+        # Jointly: every combination of block order x choice order x A/B side once.
+        assert len(set(rows)) == 16
+        # Alone: each scheme balanced over the set.
+        for scheme in range(3):
+            counts = collections.Counter(r[scheme] for r in rows)
+            assert len(set(counts.values())) == 1, (scheme, counts)
+        assert len({r[0] for r in rows}) == 2 and len({r[1] for r in rows}) == 4
+
+
+def test_a_hearing_check_is_planned_calibration_first_attempts_in_order():
+    defn = tutor()
+    plan = build_plan(defn, seed=4, participant_index=0)
+    hearing = [i for i in plan.items if i.block == "hearing"]
+    assert [i.trial for i in hearing][0] == "calibration"
+    attempts = [defn.trial("hearing", i.trial).attempt for i in hearing[1:]]
+    assert attempts == [1] * 6 + [2] * 6
+    assert [i.position for i in hearing] == list(range(13))
+    other = build_plan(defn, seed=5, participant_index=0)
+    assert [i.trial for i in other.items[:13]] != [i.trial for i in hearing]  # shuffled per seed

@@ -59,9 +59,10 @@ async function screening(ctx) {
       h("kbd", { text: String(i + 1) })),
   }));
   const number = item.position - (block.calibration ? 1 : 0); // 0-based over all attempts
+  const n = (number % block.count) + 1;
   ctx.mount(h("div", { class: "trial hearing" },
     h("p", { class: "muted", id: "hearing-count",
-      text: t("hearing.trial", { n: (number % block.count) + 1, total: block.count }) }),
+      text: t("hearing.trial", { n, total: block.count }) }),
     screen,
     h("p", { class: "prompt", id: "prompt", text: t(`hearing.${item.step}_prompt`) }),
     h("div", { class: "choices three", role: "group", "aria-label": t(`hearing.${item.step}_prompt`) },
