@@ -23,6 +23,7 @@ from scipy import stats
 
 from analysis.errors import AnalysisInputError, InsufficientDataError
 from analysis.report import _Writer, analyze_export
+from tests.conftest import PLAYED_EVENTS
 
 FAST = {"n_permutations": 99, "n_bootstrap": 99}
 LEADING = {
@@ -31,7 +32,13 @@ LEADING = {
     "preference": ["pair", "condition", "count", "n", "percent"],
 }
 LABELS = ["angry", "neutral", "happy", "sad"]
-BLOCKED = {"onset_lag_ms": 9.0, "played_to_end": True, "stalls": 0, "autoplay_blocked": True}
+BLOCKED = {
+    "onset_lag_ms": 9.0,
+    "played_to_end": True,
+    "stalls": 0,
+    "autoplay_blocked": True,
+    "events": PLAYED_EVENTS,  # played to the end: the evidence the server asks for
+}
 
 # A study with no pairwise block and no context factor: 2 x 2 audio-visual trials.
 NO_PAIRWISE = """\

@@ -107,6 +107,12 @@ def test_passing_the_hearing_check_drops_the_second_attempt(
     assert [r["trial"] for r in rows][0] == "calibration" and len(rows) == 7
     assert {r["correct"] for r in rows[1:]} == {"true"} and rows[0]["response"] == "confirmed"
     assert _rows(tmp_path / "out" / "participants.csv")[0]["hearing_check"] == "pass"
+    # The analysis reads this export and leaves the hearing check's rows out.
+    from analysis.io import read_export
+
+    study = read_export(tmp_path / "out")
+    assert "headphone_check" not in set(study.answers["kind"])
+    assert len(study.answers) == 48 + 3 + 2
 
 
 def test_failing_twice_screens_out_and_nothing_more_is_taken(tutor_full, participants, client):
