@@ -212,17 +212,28 @@ def owner(app: Flask) -> Any:
     return create_user(db.session, "experimenter", "correct horse battery")
 
 
-@pytest.fixture
-def tutor(app: Flask, tutor_dir: Path, owner: Any) -> Any:
-    """The tutor study imported with its media."""
+def import_study(app: Flask, folder: Path, owner: Any) -> Any:
+    """Import ``folder/experiment.yaml`` with its media; return the experiment."""
     from app.extensions import db
     from app.media import MediaStore
     from app.services.experiments import import_experiment
 
     store = MediaStore(Path(app.config["MEDIA_FOLDER"]))
     return import_experiment(
-        db.session, tutor_dir / "experiment.yaml", owner=owner, store=store
+        db.session, folder / "experiment.yaml", owner=owner, store=store
     ).experiment
+
+
+@pytest.fixture
+def tutor(app: Flask, tutor_dir: Path, owner: Any) -> Any:
+    """The tutor study's tests imported with their media."""
+    return import_study(app, tutor_dir, owner)
+
+
+@pytest.fixture
+def tutor_full(app: Flask, tutor_full_dir: Path, owner: Any) -> Any:
+    """The shipped tutor study (hearing check first) imported with placeholder media."""
+    return import_study(app, tutor_full_dir, owner)
 
 
 # The target's log of a clip that played to its end (the evidence `played_to_end` needs).

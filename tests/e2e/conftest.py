@@ -151,10 +151,9 @@ def sqlite_live_server(
     yield from serve_study(sqlite_template, tmp_path, tutor_dir / "experiment.yaml", 3)
 
 
-@pytest.fixture
-def page(browser: Browser) -> Iterator[Page]:
-    """A fresh browser context and page; console errors fail the test."""
-    context = browser.new_context(viewport={"width": 1000, "height": 820}, locale="sv-SE")
+def _page(browser: Browser, **options: Any) -> Iterator[Page]:
+    """Open a fresh context and page with these options; errors in the page fail the test."""
+    context = browser.new_context(locale="sv-SE", **options)
     page = context.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
@@ -162,25 +161,24 @@ def page(browser: Browser) -> Iterator[Page]:
     yield page
     context.close()
     assert not errors, f"errors in the page: {errors}"
+
+
+@pytest.fixture
+def page(browser: Browser) -> Iterator[Page]:
+    """A desktop browser window, 1000 x 820."""
+    yield from _page(browser, viewport={"width": 1000, "height": 820})
 
 
 @pytest.fixture
 def phone_page(browser: Browser) -> Iterator[Page]:
-    """A phone: 390 x 844 CSS pixels, touch only, mobile; console errors fail the test."""
-    context = browser.new_context(
+    """A phone: 390 x 844 CSS pixels, touch only, mobile."""
+    yield from _page(
+        browser,
         viewport={"width": 390, "height": 844},
         has_touch=True,
         is_mobile=True,
         device_scale_factor=2,
-        locale="sv-SE",
     )
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda exc: errors.append(str(exc)))
-    page.set_default_timeout(20_000)
-    yield page
-    context.close()
-    assert not errors, f"errors in the page: {errors}"
 
 
 def screenshot(page: Page, name: str) -> Path:

@@ -7,7 +7,6 @@ import csv
 from pathlib import Path
 from typing import Any
 
-import pytest
 import sqlalchemy as sa
 
 from app.export import write_export
@@ -43,15 +42,6 @@ screen_out: {{code: NOPE-1, message: Headphones are needed.}}
 def _rows(path: Path) -> list[dict[str, str]]:
     with open(path, encoding="utf-8") as fh:
         return list(csv.DictReader(fh))
-
-
-@pytest.fixture
-def tutor_full(app: Any, tutor_full_dir: Path, owner: Any) -> Any:
-    """The shipped tutor study (hearing check first) imported with placeholder media."""
-    store = MediaStore(Path(app.config["MEDIA_FOLDER"]))
-    return import_experiment(
-        db.session, tutor_full_dir / "experiment.yaml", owner=owner, store=store
-    ).experiment
 
 
 def _import_text(app: Any, owner: Any, tmp_path: Path, text: str) -> Any:
