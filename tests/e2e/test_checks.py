@@ -334,3 +334,33 @@ def test_failing_the_hearing_check_twice_screens_out_with_the_code(
         return p.status, p.hearing_check, int(n or 0)
 
     assert with_db(checks_server, state) == ("screened_out", "fail", 1 + 3 + 3)
+
+
+def test_a_window_too_small_gets_the_requirements_page_until_it_is_large_enough(
+    checks_server: LiveServer, page: Page
+):
+    page.set_viewport_size({"width": 300, "height": 380})
+    page.goto(f"{checks_server.url}/p/{checks_server.tokens[0]}")
+    page.click("#consent-accept")
+    page.click("#demographics-submit")
+    page.wait_for_selector("#requirements")
+    text = page.inner_text("#requirements")
+    assert "at least 320 x 400 pixels (now 300 x 380)" in text
+    assert page.inner_text("#screen-out-code") == "SCREENED-42"
+    screenshot(page, "18-requirements")
+    page.click("#requirements-again")
+    page.wait_for_selector("#requirements")  # still too small
+    page.set_viewport_size({"width": 1000, "height": 820})
+    page.click("#requirements-again")
+    page.wait_for_selector("#start")
+
+    from app.models import ClientEvent
+
+    def reported(session: Any) -> list[Any]:
+        return [(e.kind, e.detail) for e in session.scalars(sa.select(ClientEvent))]
+
+    for _ in range(50):
+        if reported_events := with_db(checks_server, reported):
+            break
+        page.wait_for_timeout(200)
+    assert reported_events == [("requirements_not_met", {"failed": ["viewport"]})]

@@ -167,4 +167,10 @@ def test_a_second_tab_is_stopped(mini_server: LiveServer, page: Page):
     second.goto(url)
     second.wait_for_selector("#other-tab")
     assert "another tab" in second.inner_text("#other-tab")
+    # The refusal is logged (sent from the refusing tab's event queue).
+    for _ in range(50):
+        if "second_tab" in _answers(mini_server)[1]:
+            break
+        second.wait_for_timeout(200)
+    assert "second_tab" in _answers(mini_server)[1]
     second.close()
