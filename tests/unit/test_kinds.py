@@ -326,3 +326,67 @@ def test_simulate_depends_only_on_the_seed() -> None:
     ]
     assert draws[0] == draws[1]
     assert set(draws[0]) == {"angry", "neutral", "happy", "sad"}
+
+
+# --- one A/B function, and what each kind shows ------------------------------------------------
+
+
+def _sequence(ids: list[str]) -> list[dict[str, Any]]:
+    return [
+        {"url": f"/media/{c}", **({"target": True} if i == len(ids) - 1 else {})}
+        for i, c in enumerate(ids)
+    ]
+
+
+@pytest.mark.parametrize("first", ["happy_bimodal", "happy_unimodal", None, "nonsense"])
+def test_stored_shown_and_exported_sides_agree(first: str | None) -> None:
+    from avlab_core.kinds import ab_sides
+
+    ctx = context_of(TUTOR, "preference", "happy", first=first)
+    a, b = ab_sides(ctx.trial, first)
+    expected_a = "happy_unimodal" if first == "happy_unimodal" else "happy_bimodal"
+    assert a.id == expected_a and {a.id, b.id} == {"happy_bimodal", "happy_unimodal"}
+    pairwise = kind_of("pairwise")
+    shown = pairwise.show(ctx, _sequence)["sides"]
+    assert [s["side"] for s in shown] == ["A", "B"]
+    assert shown[0]["clips"][-1]["url"] == f"/media/{a.target}"
+    assert shown[1]["clips"][-1]["url"] == f"/media/{b.target}"
+    assert pairwise.normalise(ctx, "A") == a.id and pairwise.normalise(ctx, "B") == b.id
+    assert pairwise.export_fields(ctx, a.id)["first"] == a.id
+
+
+def test_headphone_check_kind_shows_no_answer_and_checks_intervals() -> None:
+    check = kind_of("headphone_check")
+    calibration = context_of(TUTOR, "hearing", "calibration")
+    trial = context_of(TUTOR, "hearing", "a1-huggins-1")
+    shown = check.show(trial, _sequence)
+    assert shown["step"] == "huggins" and shown["attempt"] == 1
+    assert shown["intervals"] == [[0.0, 1.0], [1.5, 2.5], [3.0, 4.0]]
+    assert "expected" not in shown and check.show(calibration, _sequence)["step"] == "calibration"
+    assert check.normalise(calibration, "confirmed") == "confirmed"
+    assert check.normalise(trial, "2") == "2"
+    for bad in ("4", 2, None, "confirmed"):
+        with pytest.raises(AnswerInvalid, match="'1', '2' or '3'"):
+            check.normalise(trial, bad)
+    with pytest.raises(AnswerInvalid, match="confirmed"):
+        check.normalise(calibration, "1")
+    expected = trial.trial.expected
+    assert check.export_fields(trial, expected) == {"catch": "", "correct": "true"}
+    rng = np.random.default_rng(3)
+    answers = [check.simulate(trial, rng) for _ in range(200)]
+    assert set(answers) <= {"1", "2", "3"} and answers.count(expected) > 150
+    assert check.simulate(calibration, rng) == "confirmed"
+
+
+def test_every_kind_answers_the_block_kind_it_belongs_to() -> None:
+    from avlab_core.kinds import KINDS, kind_of_block
+
+    assert {k.block_kind: k.name for k in KINDS.values()} == {
+        "forced_choice": "forced_choice",
+        "pairwise": "pairwise",
+        "questionnaire": "question",
+        "headphone_check": "headphone_check",
+    }
+    assert kind_of_block("questionnaire").name == "question"
+    with pytest.raises(KeyError):
+        kind_of_block("rating")
