@@ -25,6 +25,7 @@ title: Media check
 language: en
 consent: A short check of the players.
 demographics: []
+head_name: The tutor's animated face
 media:
   head: {track: head.track.json, audio: head.m4a}
   card: {video: card.webm}
@@ -109,6 +110,8 @@ def _answers(server: LiveServer) -> list[Any]:
 def test_talking_head_clip_plays_in_sync_and_is_logged(mini_server: LiveServer, page: Page):
     _begin(page, f"{mini_server.url}/p/{mini_server.tokens[0]}")
     page.wait_for_selector(".screen .head svg")
+    # Screen readers get the name the definition gives the head.
+    assert page.get_attribute(".screen .head svg", "aria-label") == "The tutor's animated face"
     # While the voice plays, the face is drawn at the audio's clock.
     page.wait_for_function("document.getElementById('player-audio').currentTime > 0.2")
     screenshot(page, "09-talking-head")
