@@ -107,6 +107,8 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
         raise ApiError(
             409, "session_completed", "This session is complete; nothing more can be answered."
         )
+    if participant.status == "screened_out":
+        raise ApiError(409, "screened_out", "This session ended at the hearing check.")
     if participant.status != "started":
         raise ApiError(409, "not_started", "The session has not started yet.")
     seq = _number(payload, "seq", low=0, high=10**6, integer=True)
@@ -198,7 +200,7 @@ def _build_answer(
     interrupted = payload.get("interrupted")
     if interrupted is not None and not isinstance(interrupted, bool):
         raise ApiError(422, "invalid_answer", "interrupted must be true or false")
-    plays_media = kind_of(presentation.kind).plays_media
+    records = kind_of(presentation.kind).records
     return Answer(
         presentation=presentation,
         idempotency_key=key,
@@ -216,9 +218,9 @@ def _build_answer(
         media_error=media_error[:256] if media_error else None,
         playback=_bounded_log(playback),
         exposures=_number(payload, "exposures", low=0, high=10**6, integer=True)
-        if plays_media
+        if "exposures" in records
         else None,
-        interrupted=bool(interrupted) if plays_media else None,
+        interrupted=interrupted if "interrupted" in records else None,
     )
 
 

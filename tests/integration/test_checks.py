@@ -115,7 +115,7 @@ def test_failing_twice_screens_out_and_nothing_more_is_taken(tutor_full, partici
     assert later["status"] == "screened_out" and later["screen_out"]["code"] == "LINKOPING-NOHP"
     item = next(i for i in later["items"] if not i["answered"])
     refused = participants.answer(token, item["seq"], "angry")
-    assert refused.status_code == 409
+    assert refused.status_code == 409 and refused.get_json()["error"] == "screened_out"
     page = client.get(f"/p/{token}").get_data(as_text=True)
     assert "LINKOPING-NOHP" in page and "hörlurstestet gick inte igenom" in page
 
