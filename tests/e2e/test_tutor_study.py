@@ -318,11 +318,38 @@ def test_phone_by_touch_with_hearing_check_reload_and_network_drop(
     assert "kan inte göras igen" in page.inner_text("main")
 
 
+CONTRAST = """(selector) => {
+  const lum = (c) => {
+    const [r, g, b] = c.match(/[\\d.]+/g).slice(0, 3).map((v) => {
+      const s = Number(v) / 255;
+      return s <= 0.03928 ? s / 12.92 : ((s + 0.055) / 1.055) ** 2.4;
+    });
+    return 0.2126 * r + 0.7152 * g + 0.0722 * b;
+  };
+  const el = document.querySelector(selector);
+  el.focus();
+  const style = getComputedStyle(el);
+  if (style.outlineStyle === 'none' || parseFloat(style.outlineWidth) < 2) return 0;
+  const outline = style.outlineColor;
+  const card = getComputedStyle(el.closest('.card')).backgroundColor;
+  const [a, b] = [lum(outline), lum(card)].sort((x, y) => y - x);
+  return (a + 0.05) / (b + 0.05);
+}"""
+
+
 def test_keyboard_only(sqlite_live_server: LiveServer, page: Page, tmp_path: Path):
     # Input handling is the browser's business: one backend is enough for this run.
     live_server = sqlite_live_server
     url = f"{live_server.url}/p/{live_server.tokens[1]}"
+    page.emulate_media(reduced_motion="reduce")
     consent_and_demographics(page, url, keyboard=True, shots=False)
+    # The keyboard focus ring stands out from the card at least 3:1 (WCAG 2.2, 2.4.13).
+    assert page.evaluate(CONTRAST, "#start") >= 3
+    # Reduced motion asked for: no transitions (the progress bar jumps instead of sliding).
+    duration = page.evaluate(
+        "getComputedStyle(document.getElementById('progress-fill')).transitionDuration"
+    )
+    assert duration == "0s"
     press_start(page, keyboard=True)
     run_to_end(page, keyboard=True, shots={"intro", "forced_choice", "pairwise", "questions"})
     rows = export_rows(live_server, tmp_path / "export")
