@@ -49,6 +49,8 @@ def test_import_links_export_analyze(app, tutor_dir, tmp_path, participants):
     result = _run(app, "import-experiment", str(tutor_dir / "experiment.yaml"))
     assert result.exit_code == 0, result.output
     assert "imported 'tutor': 53 clips" in result.output
+    # Only the pairs' A/B sides are counterbalanced in the tutor study: 2 complete the set.
+    assert "list main: every 2 participant(s) complete the counterbalancing" in result.output
     out = tmp_path / "links.csv"
     result = _run(
         app,
