@@ -220,6 +220,12 @@ def test_one_participant_meets_every_check_and_the_export_tells(
     page.click("#begin")
     answer_trial(page, "happy")  # t1
 
+    # Back during t2 is logged, and the study stays where it is.
+    wait_phase(page, "trial")
+    page.evaluate("history.back()")
+    page.wait_for_timeout(300)
+    assert page.url.endswith(f"/p/{token}") and seq_now(page) == by_trial["t2"]
+
     # Leaving fullscreen during t2 is logged and the participant is asked back.
     wait_phase(page, "trial")
     page.evaluate("document.exitFullscreen()")
@@ -292,13 +298,23 @@ def test_one_participant_meets_every_check_and_the_export_tells(
 
     events = [e for e in files["events.csv"] if e["participant"] == "P0001"]
     kinds = [e["kind"] for e in events]
-    order = ["fullscreen_exit", "break", "reload", "resumed", "partial_play", "offline", "online"]
+    order = [
+        "back",
+        "fullscreen_exit",
+        "break",
+        "reload",
+        "resumed",
+        "partial_play",
+        "offline",
+        "online",
+    ]
     positions = [kinds.index(k) for k in order]
     assert positions == sorted(positions), kinds
     assert kinds.count("break") == 2
     partial = events[kinds.index("partial_play")]
     assert partial["trial"] == "t4" and json.loads(partial["detail"]) == {"exposures": 1}
     assert events[kinds.index("fullscreen_exit")]["trial"] == "t2"
+    assert events[kinds.index("back")]["trial"] == "t2"
     # In the order they happened (each `at` is on the server's clock, give or take the delay of
     # its own request).
     times = [datetime.fromisoformat(e["at"].replace("Z", "+00:00")) for e in events]
