@@ -55,3 +55,34 @@ test("events are queued with a key, their time and an order that follows when th
   }
   assert.notEqual(newKey(), newKey());
 });
+
+test("the page's interruptions are reported as they happen", async () => {
+  const handlers = {};
+  const on = (target) => (type, fn) => { handlers[`${target}:${type}`] = fn; };
+  const pushed = [];
+  globalThis.document = { visibilityState: "visible", addEventListener: on("document") };
+  globalThis.window = { addEventListener: on("window") };
+  globalThis.history = { pushState: (state) => pushed.push(state) };
+  const reported = [];
+  const { watchPage } = await import("../../static/js/interruptions.js");
+  watchPage({ report: (kind, detail = {}) => reported.push([kind, detail]) });
+  assert.equal(pushed.length, 1, "an entry for Back to come back to");
+  document.visibilityState = "hidden";
+  handlers["document:visibilitychange"]();
+  document.visibilityState = "visible";
+  handlers["document:visibilitychange"]();
+  handlers["window:offline"]();
+  handlers["window:online"]();
+  handlers["window:popstate"]();
+  handlers["window:pageshow"]({ persisted: false });
+  handlers["window:pageshow"]({ persisted: true });
+  assert.deepEqual(reported, [
+    ["visibility", { state: "hidden" }],
+    ["visibility", { state: "visible" }],
+    ["offline", {}],
+    ["online", {}],
+    ["back", { stayed: true }],
+    ["back", { from: "cache" }],
+  ]);
+  assert.equal(pushed.length, 2, "Back keeps the participant on the page");
+});
