@@ -90,6 +90,8 @@ blocks:
       - {id: happy, label: Glad, key: "3"}
       - {id: sad, label: Ledsen, key: "4"}
     choice_order: fixed
+    # After the practice trial: "Rätt." or "Rätt svar var: Neutral." (the face's emotion).
+    feedback: visual
     practice:
       - id: practice_neutral
         levels: {situation: correct, audio: neutral, visual: neutral}
@@ -103,6 +105,8 @@ blocks:
     order:
       shuffle: true
       max_run: {audio: 3, visual: 3}
+    # A pause screen after trials 16 and 32 (its time is in no response time).
+    breaks: {every: 16}
     answer:
       allowed: after_target
       replays: 1

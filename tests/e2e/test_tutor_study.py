@@ -134,7 +134,7 @@ def step(
 ) -> str:
     """Do whatever the page asks next (begin a block, answer a trial); return the phase."""
     page.wait_for_function(
-        "['intro', 'trial', 'questions', 'complete', 'finishing']"
+        "['intro', 'trial', 'questions', 'complete', 'finishing', 'break', 'feedback']"
         ".includes(document.body.dataset.phase)"
     )
     current = phase(page)
@@ -148,6 +148,17 @@ def step(
             page.keyboard.press("Enter")
         else:
             tap_or_click(page, "#begin")
+    elif current in ("break", "feedback"):
+        button = "#break-continue" if current == "break" else "#feedback-next"
+        page.wait_for_selector(button)
+        if current not in shots:
+            shots.add(current)
+            screenshot(page, f"05-{current}")
+        if keyboard:
+            page.focus(button)
+            page.keyboard.press("Enter")
+        else:
+            tap_or_click(page, button)
     elif current == "trial" and page.query_selector("#calibration-play"):
         tap_or_click(page, "#calibration-play")
         page.wait_for_selector("#calibration-confirm:not([disabled])", timeout=30_000)
@@ -300,7 +311,16 @@ def test_phone_by_touch_with_hearing_check_reload_and_network_drop(
     run_to_end(page, keyboard=False, shots=shots)
     assert page.inner_text("#completion-code") == "LINKOPING-2026"
     screenshot(page, "08-complete")
-    assert shots >= {"intro", "calibration", "hearing", "forced_choice", "pairwise", "questions"}
+    assert shots >= {
+        "intro",
+        "calibration",
+        "hearing",
+        "feedback",
+        "forced_choice",
+        "break",
+        "pairwise",
+        "questions",
+    }
     assert stored_answers(live_server) == 7 + 1 + 48 + 3 + 2
 
     rows = export_rows(live_server, tmp_path / "export")
@@ -351,7 +371,8 @@ def test_keyboard_only(sqlite_live_server: LiveServer, page: Page, tmp_path: Pat
     )
     assert duration == "0s"
     press_start(page, keyboard=True)
-    run_to_end(page, keyboard=True, shots={"intro", "forced_choice", "pairwise", "questions"})
+    shots = {"intro", "forced_choice", "pairwise", "questions", "break", "feedback"}
+    run_to_end(page, keyboard=True, shots=shots)
     rows = export_rows(live_server, tmp_path / "export")
     check_participant_rows(rows, "P0002")
     mine = [r for r in rows if r["participant"] == "P0002"]

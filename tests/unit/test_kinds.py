@@ -82,9 +82,17 @@ def test_forced_choice_refuses_anything_else(response: Any) -> None:
         kind_of("forced_choice").normalise(ctx, response)
 
 
-def test_forced_choice_has_no_extra_export_fields() -> None:
-    ctx = context_of(TUTOR, "identification", "practice_neutral")
-    assert kind_of("forced_choice").export_fields(ctx, "sad") == {}
+def test_forced_choice_exports_correct_only_where_there_is_an_expected_answer() -> None:
+    test_trial = context_of(TUTOR, "identification", "correct-happy-sad")
+    assert kind_of("forced_choice").export_fields(test_trial, "sad") == {}
+    # The practice trial has feedback (`feedback: visual`): its answer is right or wrong.
+    practice = context_of(TUTOR, "identification", "practice_neutral")
+    assert kind_of("forced_choice").export_fields(practice, "sad") == {
+        "catch": "",
+        "correct": "false",
+    }
+    assert kind_of("forced_choice").show(practice, lambda ids: [])["expected"] == "neutral"
+    assert "expected" not in kind_of("forced_choice").show(test_trial, lambda ids: [])
 
 
 # --- pairwise ------------------------------------------------------------------------------
