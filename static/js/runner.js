@@ -241,6 +241,7 @@ async function queue(item, body) {
 /** Wait until the server has every answer, then read the session again (hearing checks). */
 async function settle() {
   setPhase("settling");
+  mount(h("div", { class: "intro", id: "settling", role: "status" }, h("p", { text: t("hearing.checking") })));
   while (outbox.pending > 0) {
     await outbox.flush();
     if (outbox.pending > 0) await new Promise((r) => setTimeout(r, 1000));
@@ -302,6 +303,8 @@ function screenOut(reasonKey) {
     so.code ? h("p", {}, `${t("screen_out.code")} `,
       h("strong", { class: "code", id: "screen-out-code", text: so.code })) : null,
     so.redirect_url ? h("p", {}, h("a", { href: so.redirect_url, id: "screen-out-link", text: t("screen_out.return") })) : null));
+  // As at the end of a completed study: back to the recruiting service after a moment.
+  if (so.redirect_url) setTimeout(() => { window.location.href = so.redirect_url; }, 3000);
 }
 
 async function checkRequirements() {
