@@ -18,13 +18,18 @@ from werkzeug.wrappers import Response as WerkzeugResponse
 
 from app.errors import ApiError
 from app.extensions import db, limiter
-from app.i18n import catalogue
+from app.i18n import DEFAULT_LANGUAGE, catalogue, languages
 from app.models import Experiment, Participant, RecruitmentLink
 from app.participant import bp
 from app.runner_payload import question_doc
 from app.services import participants as svc
 from app.services.definitions import definition_of
 from app.services.recruitment import arrival_from, completion_for
+
+
+def browser_language() -> str:
+    """Return the shipped language the browser prefers (for pages of no known study)."""
+    return request.accept_languages.best_match(languages(), default=DEFAULT_LANGUAGE) or "en"
 
 
 def _token_limit() -> str:
@@ -43,7 +48,7 @@ def _join_limit() -> str:
 def _participant(token: str) -> Participant:
     participant = svc.by_token(db.session, token)
     if participant is None:
-        g.language = "en"
+        g.language = browser_language()
         abort(404, description="not_found")
     g.language = participant.experiment.language
     return participant
@@ -78,6 +83,8 @@ def landing(token: str) -> Response:
         page = render_template(
             "participant/run.html", p=participant, spec=spec, strings=catalogue(spec.language)
         )
+    elif participant.status == "screened_out":
+        page = render_template("participant/screen_out.html", p=participant, spec=spec)
     else:
         page = render_template(
             "participant/complete.html",
@@ -134,7 +141,7 @@ def join(token: str) -> WerkzeugResponse:
     """Mint (or find again) a participant for an open recruitment link and send them on."""
     link = db.session.scalar(sa.select(RecruitmentLink).where(RecruitmentLink.token == token))
     if link is None or link.revoked_at is not None:
-        g.language = "en"
+        g.language = browser_language()
         abort(404, description="not_found")
     experiment = db.session.get(Experiment, link.experiment_id)
     assert experiment is not None

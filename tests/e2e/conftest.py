@@ -149,6 +149,14 @@ def live_server(
 
 
 @pytest.fixture
+def full_live_server(
+    database_template: dict[str, Any], tmp_path: Path, tutor_full_dir: Path
+) -> Iterator[LiveServer]:
+    """The shipped tutor study as it is (hearing check included), on the current backend."""
+    yield from serve_study(database_template, tmp_path, tutor_full_dir / "experiment.yaml", 3)
+
+
+@pytest.fixture
 def sqlite_live_server(
     sqlite_template: dict[str, Any], tmp_path: Path, tutor_dir: Path
 ) -> Iterator[LiveServer]:
@@ -156,11 +164,11 @@ def sqlite_live_server(
     yield from serve_study(sqlite_template, tmp_path, tutor_dir / "experiment.yaml", 3)
 
 
-def open_page(browser: Browser, *, bypass_csp: bool = True) -> Iterator[Page]:
-    """Yield a fresh browser context's page; errors in the page fail the test."""
-    context = browser.new_context(
-        viewport={"width": 1000, "height": 820}, locale="sv-SE", bypass_csp=bypass_csp
-    )
+def open_page(browser: Browser, *, bypass_csp: bool = True, **options: Any) -> Iterator[Page]:
+    """Yield a fresh browser context's page (desktop 1000 x 820 unless ``options`` say
+    otherwise); errors in the page fail the test."""
+    options.setdefault("viewport", {"width": 1000, "height": 820})
+    context = browser.new_context(locale="sv-SE", bypass_csp=bypass_csp, **options)
     page = context.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
@@ -179,6 +187,18 @@ def page(browser: Browser) -> Iterator[Page]:
     with the policy in force.
     """
     yield from open_page(browser)
+
+
+@pytest.fixture
+def phone_page(browser: Browser) -> Iterator[Page]:
+    """A phone: 390 x 844 CSS pixels, touch only, mobile."""
+    yield from open_page(
+        browser,
+        viewport={"width": 390, "height": 844},
+        has_touch=True,
+        is_mobile=True,
+        device_scale_factor=2,
+    )
 
 
 def screenshot(page: Page, name: str) -> Path:
