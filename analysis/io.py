@@ -21,14 +21,16 @@ from avlab_core.definition import Definition
 from avlab_core.export_contract import (
     ANSWER_COLUMNS,
     ANSWER_KINDS,
+    CHECK_KINDS,
     COMPLETED_STATUSES,
     NUMERIC_COLUMNS,
     PAIRWISE_COLUMNS,
 )
 
-# The kinds whose answers the analysis reads; rows of other kinds (a headphone check, a kind
-# added later) are kept in the frame, left out of every table and counted in the report.
-ANALYSED_KINDS = ANSWER_KINDS
+# The kinds whose answers the analysis reads; rows of other kinds (a headphone check, which is
+# a check of the participant, not study data; a kind added later) are left out of the frame and
+# counted in the report's notes.
+ANALYSED_KINDS = tuple(k for k in ANSWER_KINDS if k not in CHECK_KINDS)
 
 
 @dataclass(frozen=True)
@@ -133,13 +135,15 @@ def validate_answers(
         raise AnalysisInputError(f"answers.csv lacks the column(s) {', '.join(missing)}")
     if raw.empty:
         raise AnalysisInputError("answers.csv has no answers: the study is empty")
-    df = raw.copy()
-    other_kinds = df.loc[~df["kind"].isin(ANALYSED_KINDS), "kind"].value_counts()
+    other_kinds = raw.loc[~raw["kind"].isin(ANALYSED_KINDS), "kind"].value_counts()
     if len(other_kinds):
         notes.append(
             "rows of kinds the analysis does not read were left out: "
             + ", ".join(f"{kind} ({count})" for kind, count in other_kinds.items())
         )
+    df = raw.loc[raw["kind"].isin(ANALYSED_KINDS)].copy()
+    if df.empty:
+        raise AnalysisInputError("answers.csv has no answers the analysis reads yet")
     empty_participant = df["participant"] == ""
     if empty_participant.any():
         raise AnalysisInputError(

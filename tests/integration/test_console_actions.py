@@ -344,6 +344,7 @@ def test_export_zip_has_its_manifest_and_the_archive_everything(anna, tutor, par
         f"tutor/{n}"
         for n in (
             "answers.csv",
+            "events.csv",
             "experiment.yaml",
             "manifest.json",
             "participants.csv",
