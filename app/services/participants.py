@@ -222,11 +222,15 @@ def start(
     experiment = participant.experiment
     definition = definition_of(experiment)
     participant_id = participant.id
+    pilot = participant.pilot
 
     def attempt() -> Participant:
         # The start counter's lock orders concurrent starts of the experiment; read after it,
         # the participant's state is the latest (a second tab sees the first one's start).
-        index = _claim(session, Experiment.sessions_started, experiment.id, 1)
+        # A pilot takes the lock (a raise by 0) but no index: the real participants'
+        # counterbalancing runs 0, 1, 2... whatever the experimenters tried in between.
+        claimed = _claim(session, Experiment.sessions_started, experiment.id, 0 if pilot else 1)
+        index = _pilot_index(session, experiment.id) if pilot else claimed
         current = session.execute(
             sa.select(Participant)
             .where(Participant.id == participant_id)
@@ -239,7 +243,7 @@ def start(
         seed = new_seed()
         plan = build_plan(definition, seed=seed, participant_index=index, list_id=list_id)
         now = utcnow()
-        current.participant_index = index
+        current.participant_index = None if pilot else index
         current.list_id = list_id
         current.seed = seed
         current.block_order = list(plan.block_order)
@@ -271,6 +275,22 @@ def start(
     return _retry_on_conflict(session, attempt)
 
 
+def _pilot_index(session: Session, experiment_id: int) -> int:
+    """Number the pilots' own plans: how many pilots of the experiment have started before."""
+    return int(
+        session.scalar(
+            sa.select(sa.func.count())
+            .select_from(Participant)
+            .where(
+                Participant.experiment_id == experiment_id,
+                Participant.pilot.is_(True),
+                Participant.started_at.is_not(None),
+            )
+        )
+        or 0
+    )
+
+
 def list_load(session: Session, experiment: Experiment, recent_minutes: int) -> dict[str, int]:
     """Count, per list, the completed sessions plus those started in the last minutes."""
     since = utcnow() - timedelta(minutes=recent_minutes)
@@ -279,6 +299,7 @@ def list_load(session: Session, experiment: Experiment, recent_minutes: int) -> 
         .where(
             Participant.experiment_id == experiment.id,
             Participant.list_id.is_not(None),
+            Participant.pilot.is_(False),  # pilots leave the real participants' lists balanced
             sa.or_(
                 Participant.status == "completed",
                 sa.and_(Participant.status == "started", Participant.started_at >= since),

@@ -315,6 +315,31 @@ def test_pilot_answers_stay_out_of_the_export_unless_asked_and_are_wiped(anna, t
     assert db.session.scalar(sa.select(sa.func.count()).select_from(Participant)) == 1
 
 
+def test_pilots_between_real_participants_leave_their_counterbalancing_alone(
+    anna, tutor, participants
+):
+    from app.services.definitions import definition_of
+    from app.services.participants import by_token
+    from avlab_core.design import build_plan
+
+    first = participants.started(tutor)
+    pilot = anna.post("/console/s/tutor/pilot/start").headers["Location"].rsplit("/", 1)[1]
+    participants.consent_and_start(pilot)
+    trial = definition_of(tutor).trials["preference"][0].id
+    anna.post("/console/s/tutor/pilot/preview", {"block": "preference", "trial": trial})
+    second = participants.started(tutor)
+    first_p, pilot_p, second_p = (by_token(db.session, t) for t in (first, pilot, second))
+    assert [first_p.participant_index, second_p.participant_index] == [0, 1]
+    assert pilot_p.participant_index is None and pilot_p.status == "started"
+    assert db.session.get(Experiment, tutor.id).sessions_started == 2
+    # The second real participant's stored order is the plan of index 1, as if no pilot ran.
+    plan = build_plan(
+        definition_of(tutor), seed=second_p.seed, participant_index=1, list_id=second_p.list_id
+    )
+    assert second_p.block_order == list(plan.block_order)
+    assert second_p.choice_orders == {k: list(v) for k, v in plan.choice_orders.items()}
+
+
 def test_preview_runs_one_trial_in_the_real_runner(anna, tutor, participants):
     from app.services.definitions import definition_of
 
