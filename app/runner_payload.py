@@ -15,7 +15,7 @@ from sqlalchemy.orm import Session
 
 from app.models import Answer, ClipRecord, MediaFile, Participant, Presentation
 from app.services.definitions import definition_of
-from app.services.recruitment import completion_for
+from app.services.recruitment import completion_for, screen_out_for
 from avlab_core.definition import (
     Definition,
     ForcedChoiceBlock,
@@ -145,14 +145,9 @@ def runner_document(
         "total": len(items),
         "completion": completion_for(participant) if participant.status == "completed" else None,
         # Shown when a requirement is not met or the hearing check screened the participant out.
-        "screen_out": spec_screen_out(definition),
+        "screen_out": screen_out_for(participant),
         "requirements": definition.spec.requirements.model_dump(),
         "head_name": definition.spec.head_name,
         "hearing_check": participant.hearing_check,
         "started_at": participant.started_at.isoformat() if participant.started_at else None,
     }
-
-
-def spec_screen_out(definition: Definition) -> dict[str, Any]:
-    """Return the screen-out message, code and redirect of a study."""
-    return definition.spec.screen_out.model_dump()

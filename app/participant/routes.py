@@ -24,7 +24,7 @@ from app.participant import bp
 from app.runner_payload import question_doc
 from app.services import participants as svc
 from app.services.definitions import definition_of
-from app.services.recruitment import arrival_from, completion_for
+from app.services.recruitment import arrival_from, completion_for, screen_out_for
 
 
 def browser_language() -> str:
@@ -84,7 +84,12 @@ def landing(token: str) -> Response:
             "participant/run.html", p=participant, spec=spec, strings=catalogue(spec.language)
         )
     elif participant.status == "screened_out":
-        page = render_template("participant/screen_out.html", p=participant, spec=spec)
+        page = render_template(
+            "participant/screen_out.html",
+            p=participant,
+            spec=spec,
+            screen_out=screen_out_for(participant),
+        )
     else:
         page = render_template(
             "participant/complete.html",

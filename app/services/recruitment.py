@@ -115,6 +115,16 @@ def completion_for(participant: Participant) -> dict[str, Any]:
     return doc
 
 
+def screen_out_for(participant: Participant) -> dict[str, Any]:
+    """Return what the participant's screen-out shows: the definition's message, code and
+    redirect, or Prolific's screen-out code and its return address for a Prolific arrival."""
+    doc = definition_of(participant.experiment).spec.screen_out.model_dump()
+    code = settings_of(participant.experiment)["prolific"]["screenout_code"]
+    if participant.recruitment == "prolific" and code:
+        doc.update(code=code, redirect_url=PROLIFIC_COMPLETE + quote(code))
+    return doc
+
+
 def set_open(
     session: Session,
     experiment: Experiment,

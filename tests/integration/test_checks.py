@@ -275,3 +275,36 @@ def test_import_says_how_many_complete_the_balance_and_warns_on_duration(
     assert len(result.warnings) == 1 and "more than the 0.5 minutes" in result.warnings[0]
     assert stated_minutes("Testet tar ungefär 20 minuter.") == 20
     assert stated_minutes("It takes 7.5 min") == 7.5 and stated_minutes("Short.") is None
+
+
+def test_a_prolific_arrival_is_screened_out_with_prolifics_code(tutor_full, participants, client):
+    from app.services.recruitment import make_open_link, save_settings
+
+    save_settings(
+        db.session,
+        tutor_full,
+        {"prolific.completion_code": "C0MPL3", "prolific.screenout_code": "SCR33N"},
+        actor=None,
+    )
+    link = make_open_link(db.session, tutor_full, None, actor=None)
+    joined = client.application.test_client().get(
+        f"/join/{link.token}?PROLIFIC_PID=5f1a&STUDY_ID=st9&SESSION_ID=se7"
+    )
+    prolific = joined.headers["Location"].rsplit("/", 1)[1]
+    local = participants.new(tutor_full)  # a personal link: the definition's own code
+    back = "https://app.prolific.com/submissions/complete?cc=SCR33N"
+    for token in (prolific, local):
+        participants.consent_and_start(token)
+        # The runner shows this before the study when a requirement is not met, too.
+        before = participants.session(token)["screen_out"]
+        _answer_attempt(participants, token, right=False)
+        assert _answer_attempt(participants, token, right=False)["status"] == "screened_out"
+        after = participants.session(token)["screen_out"]
+        page = client.get(f"/p/{token}").get_data(as_text=True)
+        if token == prolific:
+            assert before == after and (after["code"], after["redirect_url"]) == ("SCR33N", back)
+            assert "SCR33N" in page and f'href="{back}"' in page
+            assert "LINKOPING-NOHP" not in page
+        else:
+            assert (after["code"], after["redirect_url"]) == ("LINKOPING-NOHP", None)
+            assert "LINKOPING-NOHP" in page and "prolific" not in page
