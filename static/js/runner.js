@@ -160,17 +160,24 @@ function waitForGesture(message) {
   });
 }
 
-async function headFor(clip) {
+async function theHead() {
   if (!headModule) headModule = await import("./talking_head.js");
-  const track = await loadTrack(clip.track_url);
   if (!head) {
     head = headModule.createTalkingHead(h("div", { class: "head" }),
       { ariaLabel: doc.head_name || t("head.name") });
   }
-  return { head, track };
+  return head;
+}
+
+async function headFor(clip) {
+  const th = await theHead();
+  return { head: th, track: await loadTrack(clip.track_url) };
 }
 
 async function playSequence(clips, log, opts = {}) {
+  // In a trial with the talking head the head stays on screen through the other speaker's
+  // (the learner's) audio-only turns, listening, instead of leaving a black panel.
+  const withHead = clips.some((c) => c.type === "head");
   for (const clip of clips) {
     let el = clip.type === "video" ? video : audio;
     let follow = null;
@@ -182,6 +189,12 @@ async function playSequence(clips, log, opts = {}) {
       screenEl.append(th.container || th.element || th.root, audio);
       follow = (mediaEl) => th.follow(mediaEl);
       el = audio;
+    } else if (withHead) {
+      const th = await theHead();
+      screenEl.append(th.container, audio);
+      // A neutral rest, not the loaded track's expression: the learner's turn must not show
+      // the emotion the tutor is about to answer with (nor the previous trial's).
+      th.listen({ neutral: true });
     } else {
       screenEl.append(h("div", { class: "listening", "aria-hidden": "true", text: "♪" }), audio);
     }

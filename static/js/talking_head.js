@@ -345,14 +345,14 @@ export function createTalkingHead(container, options = {}) {
 
   // The listening face: from the last pose it relaxes to the track's listening pose (or a
   // neutral rest) and keeps living: blinks every 2-6 s, slow head drift, a little breathing.
-  function listen() {
+  function listen(neutral = false) {
     stopIdle();
     lastTime = null;
     const from = { ...lastFaps };
     const to = Object.fromEntries(ALL_NAMES.map((name) => [name, 0]));
     to.open_jaw = 20;
     let relaxMs = 1000;
-    if (track && track.listening && Array.isArray(track.listening.frame)) {
+    if (!neutral && track && track.listening && Array.isArray(track.listening.frame)) {
       track.names.forEach((name, k) => { to[name] = track.listening.frame[k]; });
       relaxMs = 1000 * (track.listening.relax_s || 1);
     }
@@ -612,9 +612,10 @@ export function createTalkingHead(container, options = {}) {
      * Show the listening face (while the participant answers, or during another speaker's
      * turn): relax to the track's listening pose, or a neutral rest without a track, and
      * keep blinking and moving slightly until the next draw, follow, load or destroy.
+     * `{ neutral: true }` relaxes to the neutral rest whatever track is loaded.
      */
-    listen() {
-      listen();
+    listen(options = {}) {
+      listen(Boolean(options.neutral));
       return head;
     },
     /** True while the listening face is animating. */

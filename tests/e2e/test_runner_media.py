@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import wave
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import sqlalchemy as sa
 from playwright.sync_api import Page
@@ -28,6 +30,7 @@ demographics: []
 head_name: The tutor's animated face
 media:
   head: {track: head.track.json, audio: head.m4a}
+  learner: {audio: learner.wav}
   card: {video: card.webm}
 blocks:
   - id: judge
@@ -35,7 +38,7 @@ blocks:
     prompt: Which emotion?
     choices: [{id: happy, label: Happy, key: "1"}, {id: sad, label: Sad, key: "2"}]
     trials:
-      - {id: talking_head, target: head}
+      - {id: talking_head, context: [learner], target: head}
       - {id: video_card, target: card}
     order: {shuffle: false}
   - id: quick
@@ -48,10 +51,23 @@ blocks:
 """
 
 
+def _write_tone(path: Path, *, seconds: float, rate: int = 16_000) -> None:
+    """Write a quiet 220 Hz tone as 16-bit mono WAV (the learner's turn stands in for speech)."""
+    t = np.arange(int(seconds * rate)) / rate
+    samples = (0.2 * 32767 * np.sin(2 * np.pi * 220 * t)).astype("<i2")
+    with wave.open(str(path), "wb") as out:
+        out.setnchannels(1)
+        out.setsampwidth(2)
+        out.setframerate(rate)
+        out.writeframes(samples.tobytes())
+
+
 @pytest.fixture(scope="module")
 def mini_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A two-trial study: a talking-head clip made by `avlab make-head-clip`, and a video."""
+    """A two-trial study: the learner's audio, then a talking-head clip made by
+    `avlab make-head-clip`; and a video."""
     folder = tmp_path_factory.mktemp("mini")
+    _write_tone(folder / "learner.wav", seconds=2.0)
     subprocess.run(
         [
             sys.executable,
@@ -107,9 +123,46 @@ def _answers(server: LiveServer) -> list[Any]:
     return [answers, events]
 
 
+# Samples, every 100 ms while the learner's audio plays (media play from blob URLs: the clip
+# is told by its duration), what is on the screen: the black panel or the head, and the head's
+# drawn pose (the transform of the group that nods and turns).
+SAMPLE_LEARNER_TURN = """async (seconds) => {
+  const audio = document.getElementById('player-audio');
+  const shots = [];
+  for (let k = 0; k < 8; k++) {
+    const svg = document.querySelector('.screen .head svg');
+    shots.push({
+      learner: Math.abs(audio.duration - seconds) < 0.05 && !audio.paused,
+      panel: document.querySelector('.screen .listening') !== null,
+      head: svg !== null && svg.getBoundingClientRect().height > 100,
+      pose: svg ? svg.querySelector(':scope > g').getAttribute('transform') : null,
+    });
+    await new Promise((r) => setTimeout(r, 100));
+  }
+  return shots;
+}"""
+
+PLAYING = (
+    "(s) => { const a = document.getElementById('player-audio');"
+    " return Math.abs(a.duration - s) < 0.05 && a.currentTime > 0.1 && !a.paused; }"
+)
+
+
 def test_talking_head_clip_plays_in_sync_and_is_logged(mini_server: LiveServer, page: Page):
-    _begin(page, f"{mini_server.url}/p/{mini_server.tokens[0]}")
-    page.wait_for_selector(".screen .head svg")
+    token = mini_server.tokens[0]
+    _begin(page, f"{mini_server.url}/p/{token}")
+    doc = page.request.get(f"{mini_server.url}/api/session", headers={"X-Avlab-Token": token})
+    learner, target = doc.json()["items"][0]["clips"]
+    assert (learner["type"], target["type"]) == ("audio", "head")
+    assert abs(learner["duration_s"] - target["duration_s"]) > 0.3
+    # The learner's turn: the tutor's face stays on screen and listens (it moves), no panel.
+    page.wait_for_function(PLAYING, arg=learner["duration_s"])
+    screenshot(page, "09-talking-head-listening")
+    shots = page.evaluate(SAMPLE_LEARNER_TURN, learner["duration_s"])
+    assert all(s["learner"] for s in shots), shots
+    assert not any(s["panel"] for s in shots) and all(s["head"] for s in shots)
+    assert len({s["pose"] for s in shots}) >= 4, shots  # idle motion, not a still picture
+    page.wait_for_function(PLAYING, arg=target["duration_s"])
     # Screen readers get the name the definition gives the head.
     assert page.get_attribute(".screen .head svg", "aria-label") == "The tutor's animated face"
     # While the voice plays, the face is drawn at the audio's clock.
