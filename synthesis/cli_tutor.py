@@ -126,16 +126,16 @@ def make_head_clip(
     from dataclasses import replace
 
     from synthesis.espeak import speak
-    from synthesis.face import FaceSettings
+    from synthesis.head_clip import write_head_clip
     from synthesis.prosody import prosody_for
-    from synthesis.render import encode_audio
-    from synthesis.tracks import load_recording, utterance_track, write_track
+    from synthesis.tracks import load_recording
     from synthesis.voice import match_loudness
 
     if (text is None) == (recording is None):
         raise click.UsageError("give either --text or --recording")
     if recording is not None and alignment is None:
         raise click.UsageError("--recording needs --alignment")
+    base = out.with_name(out.name.removesuffix(".track.json").removesuffix(".m4a"))
     try:
         if text is not None:
             prosody = prosody_for(voice_emotion or emotion)
@@ -145,21 +145,17 @@ def make_head_clip(
         if loudness is not None:
             matched = match_loudness(utterance.samples, utterance.sample_rate, loudness)
             utterance = replace(utterance, samples=matched)
-        tracks = utterance_track(
+        track_path, audio_path = write_head_clip(
+            base,
             utterance,
             emotion=emotion,
             fps=fps,
             seed=seed,
-            face=FaceSettings(intensity=intensity / 100),
+            intensity=intensity / 100,
             voice_emotion=(voice_emotion or emotion) if text is not None else voice_emotion,
         )
     except ValueError as error:
         raise click.ClickException(str(error)) from error
-    base = out.with_name(out.name.removesuffix(".track.json").removesuffix(".m4a"))
-    track_path = write_track(tracks, base.with_name(base.name + ".track.json"))
-    audio_path = encode_audio(
-        utterance.samples, utterance.sample_rate, base.with_name(base.name + ".m4a")
-    )
     click.echo(f"wrote {track_path} and {audio_path} ({utterance.duration:.2f} s)")
 
 

@@ -186,6 +186,12 @@ def _store_clips(
         if clip.generated:
             checked[clip_id] = {"audio": _render_generated(clip, tmp)}
             continue
+        if clip.speak:
+            try:
+                checked[clip_id] = _speak_head_clip(clip, tmp)
+            except ValueError as exc:
+                issues.append(Issue(f"media.{clip_id}.speak", None, str(exc)))
+            continue
         paths = _clip_paths(clip, base)
         missing = [f"{role} file {p}" for role, p in paths.items() if not p.is_file()]
         if missing:
@@ -226,6 +232,23 @@ def _render_generated(clip: Clip, tmp: Path) -> Path:
     path = tmp / f"{clip.id}.wav"
     path.write_bytes(hearing.wav_bytes(samples))
     return path
+
+
+def _speak_head_clip(clip: Clip, tmp: Path) -> dict[str, Path]:
+    """Make a ``speak`` clip's voice and face track (its intensity applied); return the paths."""
+    from synthesis.head_clip import speak_head_clip
+
+    assert clip.speak is not None
+    spec = clip.speak
+    track, audio = speak_head_clip(
+        tmp / clip.id,
+        spec.text,
+        emotion=spec.emotion,
+        intensity=spec.intensity / 100,
+        variant=spec.voice,
+        seed=spec.seed,
+    )
+    return {"audio": audio, "track": track}
 
 
 def _clip_paths(clip: Clip, base: Path) -> dict[str, Path]:

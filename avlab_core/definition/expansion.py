@@ -78,7 +78,9 @@ def expand_media(
             report(path + ("for_each",), f"unknown factor(s) {', '.join(unknown)}")
             unresolved.append(template_pattern(clip_id))
             continue
+        speak = clip.speak
         templated = [clip_id, clip.video or "", clip.audio or "", clip.track or ""]
+        templated += [speak.text, speak.emotion] if speak else []
         missing = {f for t in templated for f in template_fields(t)} - set(clip.for_each)
         if missing:
             report(path, f"template names {', '.join(sorted(missing))}, not listed in for_each")
@@ -96,6 +98,14 @@ def expand_media(
                 video=_fill(clip.video, levels) if clip.video else None,
                 audio=_fill(clip.audio, levels) if clip.audio else None,
                 track=_fill(clip.track, levels) if clip.track else None,
+                speak=speak.model_copy(
+                    update={
+                        "text": _fill(speak.text, levels),
+                        "emotion": _fill(speak.emotion, levels),
+                    }
+                )
+                if speak
+                else None,
             )
     for block in spec.blocks:
         if isinstance(block, HeadphoneCheckBlock):

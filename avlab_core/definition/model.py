@@ -12,6 +12,7 @@ from avlab_core.definition.schema import (
     PairwiseBlock,
     Question,
     QuestionnaireBlock,
+    SpeakSpec,
     Stimulus,
 )
 
@@ -29,13 +30,15 @@ class Clip:
     # A sound avlab renders itself (the hearing check): (``calibration``, ``huggins`` or
     # ``antiphase``, seed); no file in the definition's folder.
     generated: tuple[str, int] | None = None
+    # A talking-head clip avlab makes at import from text (voice, emotion, intensity).
+    speak: SpeakSpec | None = None
 
     @property
     def clip_type(self) -> str:
         """Return ``video``, ``audio``, ``muxed`` (video + audio to mux) or ``head``."""
         if self.generated:
             return "audio"
-        if self.track:
+        if self.track or self.speak:
             return "head"
         if self.video and self.audio:
             return "muxed"

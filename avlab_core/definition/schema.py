@@ -109,20 +109,44 @@ class Factor(_Model):
     levels: tuple[Ident, ...] = Field(min_length=1)
 
 
+class SpeakSpec(_Model):
+    """A talking-head clip avlab makes at import (eSpeak NG voice + the shipped face model).
+
+    ``intensity`` is the expression's strength in percent (0 = the neutral face speaking,
+    100 = the emotion's full model), so a study can vary it clip by clip.
+    """
+
+    text: str = Field(min_length=1)
+    emotion: str = "neutral"
+    intensity: Annotated[float, Field(ge=0, le=100)] = 100.0
+    voice: str | None = None  # eSpeak NG voice variant, e.g. f3
+    seed: Annotated[int, Field(ge=0)] = 0  # blinks, gaze and head motion
+
+
 class ClipSpec(_Model):
-    """A clip of the library as written: files, optionally templated over factors."""
+    """A clip of the library as written: files, optionally templated over factors, or a
+    talking-head clip to make at import (``speak``)."""
 
     video: str | None = None
     audio: str | None = None
     track: str | None = None
+    speak: SpeakSpec | None = None
     for_each: tuple[str, ...] = ()
 
     def problems(self) -> Iterator[tuple[tuple[Any, ...], str]]:
         """Yield (relative path, message) when the file combination is not a clip type."""
+        files = (self.video, self.audio, self.track)
+        if self.speak is not None:
+            if any(f is not None for f in files):
+                yield ("speak",), "a `speak` clip is made at import: give it no files"
+            return
         if self.track is not None and (self.audio is None or self.video is not None):
             yield ("track",), "a talking-head clip needs `track` and `audio` and no `video`"
         if self.track is None and self.video is None and self.audio is None:
-            yield (), "a clip needs `video`, `audio`, `video` + `audio`, or `track` + `audio`"
+            yield (
+                (),
+                ("a clip needs `video`, `audio`, `video` + `audio`, `track` + `audio`, or `speak`"),
+            )
 
 
 # --- trials ----------------------------------------------------------------------------------

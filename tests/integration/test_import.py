@@ -145,3 +145,57 @@ def test_impossible_order_constraints_are_refused_at_import(app, owner, mini_dir
         import_experiment(db.session, mini_dir / "experiment.yaml", owner=owner, store=_store(app))
     assert "max_run" in str(info.value) and "f" in str(info.value)
     assert db.session.scalar(sa.select(sa.func.count()).select_from(Experiment)) == 0
+
+
+SPOKEN = """\
+slug: spoken
+title: Spoken
+consent: Yes.
+media:
+  happy_full: {speak: {text: "Bra!", emotion: happy}}
+  happy_half: {speak: {text: "Bra!", emotion: happy, intensity: 50}}
+blocks:
+  - id: b
+    kind: forced_choice
+    choices: [{id: happy, label: Happy, key: "1"}, {id: sad, label: Sad, key: "2"}]
+    trials:
+      - {id: full, target: happy_full}
+      - {id: half, target: happy_half}
+"""
+
+
+def test_speak_clips_are_made_at_import_with_the_intensity_the_definition_gives(
+    app, owner, tmp_path
+):
+    import json
+
+    path = tmp_path / "experiment.yaml"
+    path.write_text(SPOKEN, encoding="utf-8")
+    result = import_experiment(db.session, path, owner=owner, store=_store(app))
+    assert result.clips == 2
+    records = {c.clip_id: c for c in result.experiment.clips}
+    assert {c.clip_type for c in records.values()} == {"head"}
+
+    def track_of(clip_id: str) -> dict:
+        track = records[clip_id].track
+        stored = _store(app).path_for(track.sha256, track.extension)
+        return json.loads(stored.read_text(encoding="utf-8"))
+
+    full, half = track_of("happy_full"), track_of("happy_half")
+    assert (full["face"]["intensity"], half["face"]["intensity"]) == (1.0, 0.5)
+    # The same voice; the smile (AU12, lip corners raised) about half as strong at 50 %.
+    assert records["happy_full"].media.sha256 == records["happy_half"].media.sha256
+    corner = full["names"].index("raise_l_cornerlip")
+    smile = [sum(f[corner] for f in t["frames"]) / len(t["frames"]) for t in (full, half)]
+    assert smile[0] > 50 and 0.4 < smile[1] / smile[0] < 0.6, smile
+
+
+def test_a_speak_clip_that_cannot_be_made_is_refused_and_nothing_is_stored(app, owner, tmp_path):
+    path = tmp_path / "experiment.yaml"
+    path.write_text(SPOKEN.replace("emotion: happy}}", "emotion: smug}}", 1), encoding="utf-8")
+    with pytest.raises(DefinitionError) as caught:
+        import_experiment(db.session, path, owner=owner, store=_store(app))
+    assert any(
+        i.path == "media.happy_full.speak" and "smug" in i.message for i in caught.value.issues
+    )
+    assert db.session.scalar(sa.select(sa.func.count()).select_from(Experiment)) == 0

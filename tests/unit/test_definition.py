@@ -322,6 +322,54 @@ def test_clip_types() -> None:
     }
 
 
+def test_speak_clips_are_head_clips_made_at_import_with_their_intensity() -> None:
+    text = variant(
+        (
+            "  ctx:\n    video: media/ctx.webm\n",
+            "  ctx:\n    video: media/ctx.webm\n"
+            "  said_{visual}:\n    for_each: [visual]\n"
+            "    speak: {text: 'Bra, {visual}!', emotion: '{visual}', intensity: 50}\n"
+            "  plain:\n    speak: {text: Hej}\n",
+        )
+    )
+    clips = load_definition(text).clips
+    assert clips["said_x"].clip_type == "head" and clips["said_x"].track is None
+    assert (clips["said_y"].speak.text, clips["said_y"].speak.emotion) == ("Bra, y!", "y")
+    assert clips["said_y"].speak.intensity == 50
+    plain = clips["plain"].speak
+    assert (plain.emotion, plain.intensity, plain.voice, plain.seed) == ("neutral", 100, None, 0)
+
+
+@pytest.mark.parametrize(
+    ("speak", "path", "fragment"),
+    [
+        ("{text: Hej, intensity: 150}", "media.said.speak.intensity", "less than or equal to 100"),
+        ("{text: Hej, intensity: -1}", "media.said.speak.intensity", "greater than or equal to 0"),
+        ("{emotion: happy}", "media.said.speak.text", "required"),
+    ],
+)
+def test_a_wrong_speak_clip_names_the_field_and_line(speak: str, path: str, fragment: str) -> None:
+    text = variant(
+        (
+            "  ctx:\n    video: media/ctx.webm\n",
+            f"  ctx:\n    video: media/ctx.webm\n  said:\n    speak: {speak}\n",
+        )
+    )
+    assert_issue(problems(text), path, line_of(text, "speak:"), fragment)
+
+
+def test_a_speak_clip_has_no_files() -> None:
+    text = variant(
+        (
+            "  ctx:\n    video: media/ctx.webm\n",
+            "  ctx:\n    video: media/ctx.webm\n  said:\n    audio: a.wav\n"
+            "    speak: {text: Hej}\n",
+        )
+    )
+    issues = problems(text)
+    assert any(i.path == "media.said.speak" and "no files" in i.message for i in issues), issues
+
+
 # --- mistakes, one kind per case: (old, new) made in MINIMAL, then the field, where the line is
 # (its number, the text on it, or (text, offset) when that text is on several lines) and a
 # fragment of the message ----------------------------------------------------------------------
