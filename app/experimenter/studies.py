@@ -67,7 +67,9 @@ def new_study() -> tuple[str, int] | Response:
     if request.method == "POST":
         try:
             text = _definition_text()
-            experiment = studies.create_study(db.session, text, owner=actor(), ip=ip())
+            experiment = studies.create_study(
+                db.session, text, owner=actor(), store=store(), ip=ip()
+            )
         except DefinitionError as exc:
             db.session.rollback()
             error = exc

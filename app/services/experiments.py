@@ -183,14 +183,11 @@ def _store_clips(
     checked: dict[str, dict[str, Path]] = {}
     for clip_id in _used_clips(definition):
         clip = definition.clips[clip_id]
-        if clip.generated:
-            checked[clip_id] = {"audio": _render_generated(clip, tmp)}
-            continue
-        if clip.speak:
+        if clip.generated or clip.speak:
             try:
-                checked[clip_id] = _speak_head_clip(clip, tmp)
-            except ValueError as exc:
-                issues.append(Issue(f"media.{clip_id}.speak", None, str(exc)))
+                checked[clip_id] = made_clip_files(clip, tmp)
+            except DefinitionError as exc:
+                issues.extend(exc.issues)
             continue
         paths = _clip_paths(clip, base)
         missing = [f"{role} file {p}" for role, p in paths.items() if not p.is_file()]
@@ -220,6 +217,27 @@ def _store_clips(
     if issues:
         raise DefinitionError(issues)
     return stored
+
+
+def made_clip_files(clip: Clip, tmp: Path) -> dict[str, Path]:
+    """Write the files of a clip avlab makes itself (the hearing check's sounds, a ``speak``
+    talking head) into ``tmp``; return them by role. DefinitionError names the clip."""
+    if clip.generated:
+        return {"audio": _render_generated(clip, tmp)}
+    try:
+        return _speak_head_clip(clip, tmp)
+    except ValueError as exc:
+        raise DefinitionError([Issue(f"media.{clip.id}.speak", None, str(exc))]) from exc
+
+
+def made_clip_record(session: Session, clip: Clip, store: MediaStore) -> ClipRecord:
+    """Make a clip avlab makes itself, store its files, and return its (unattached) record."""
+    with tempfile.TemporaryDirectory(prefix="avlab-make-") as tmp:
+        paths = made_clip_files(clip, Path(tmp))
+        files = {role: media_row(session, store.put(path)) for role, path in paths.items()}
+    return ClipRecord(
+        clip_id=clip.id, clip_type=clip.clip_type, media=files["audio"], track=files.get("track")
+    )
 
 
 def _render_generated(clip: Clip, tmp: Path) -> Path:

@@ -85,11 +85,14 @@ def create_study(
     *,
     owner: User,
     filename: str = "experiment.yaml",
+    store: MediaStore | None = None,
     ip: str | None = None,
 ) -> Experiment:
     """Create a study from a definition text; its media are uploaded afterwards.
 
-    The study starts closed: recruitment opens once every clip has its files.
+    The clips avlab makes itself (hearing-check sounds, ``speak`` talking heads) are made
+    now when a ``store`` is given. The study starts closed: recruitment opens once every clip
+    has its files.
     """
     definition = parse(text, filename)
     if session.scalar(sa.select(Experiment.id).where(Experiment.slug == definition.slug)):
@@ -112,6 +115,8 @@ def create_study(
     session.add(experiment)
     session.flush()
     session.add(_version_row(experiment, 1, now))
+    if store is not None:
+        resolve_clips(session, experiment, definition, store)
     audit.record(
         session, "study.create", actor=owner, experiment_slug=experiment.slug, ip=ip, detail=None
     )

@@ -22,7 +22,7 @@ from app.media import MediaError, MediaStore, describe_streams, mux, sniff
 from app.models import ClipRecord, Experiment, MediaFile, UploadedMedia, User, utcnow
 from app.services import audit
 from app.services.definitions import definition_of
-from app.services.experiments import media_row
+from app.services.experiments import made_clip_record, media_row
 from avlab_core.definition import Clip, Definition
 
 DEFAULT_MAX_UPLOAD_MB = 200
@@ -271,6 +271,11 @@ def resolve_clips(
     session.flush()
     for clip_id in used:
         clip = definition.clips[clip_id]
+        if clip.generated or clip.speak:
+            # No files to upload: avlab makes them (the hearing check's sounds, `speak` heads).
+            if clip_id not in records:
+                experiment.clips.append(made_clip_record(session, clip, store))
+            continue
         names = _names_of(clip)
         files = {role: uploads.get(n) for role, n in names.items()}
         if any(f is None for f in files.values()):

@@ -90,6 +90,43 @@ def test_create_from_yaml_lists_problems_with_lines_and_stores_nothing(anna, tut
     assert again.status_code == 422 and "exists already" in again.get_data(as_text=True)
 
 
+MADE_BY_AVLAB = """\
+slug: made
+title: Made by avlab
+language: en
+consent: A short check.
+media:
+  tutor_half: {speak: {text: "Bra!", emotion: happy, intensity: 50}}
+blocks:
+  - {id: hearing, kind: headphone_check, test: antiphase, trials: 2, pass_score: 2}
+  - id: judge
+    kind: forced_choice
+    choices: [{id: happy, label: Happy, key: "1"}, {id: sad, label: Sad, key: "2"}]
+    trials:
+      - {id: half, target: tutor_half}
+"""
+
+
+def test_a_console_study_gets_the_clips_avlab_makes_without_uploads(anna, participants):
+    from app.services.uploads import missing_clips
+
+    assert anna.post("/console/new", {"definition": MADE_BY_AVLAB}).status_code == 303
+    study = db.session.scalar(sa.select(Experiment).where(Experiment.slug == "made"))
+    assert missing_clips(db.session, study) == []
+    kinds = {c.clip_id: c.clip_type for c in study.clips}
+    assert kinds["tutor_half"] == "head" and "audio" in set(kinds.values())
+    # Nothing to upload, so recruiting opens, and the runner gets the head clip to play.
+    assert anna.post("/console/s/made/links/open", {}).status_code in (200, 303)
+    token = participants.started(study)
+    clips = [c for i in participants.session(token)["items"] for c in i["clips"]]
+    assert any(c["type"] == "head" and c.get("track_url") for c in clips)
+    # Saving the same definition again keeps the clips made (no second synthesis).
+    before = {c.clip_id: c.media_id for c in study.clips}
+    anna.post("/console/s/made/definition", {"definition": MADE_BY_AVLAB})
+    db.session.refresh(study)
+    assert {c.clip_id: c.media_id for c in study.clips} == before
+
+
 def test_failed_edit_never_replaces_the_working_definition(anna, tutor):
     before = (tutor.definition_yaml, tutor.definition_sha256)
     broken = tutor.definition_yaml.replace("blocks:", "blocks: [", 1)
