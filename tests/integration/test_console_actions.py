@@ -90,6 +90,43 @@ def test_create_from_yaml_lists_problems_with_lines_and_stores_nothing(anna, tut
     assert again.status_code == 422 and "exists already" in again.get_data(as_text=True)
 
 
+MADE_BY_AVLAB = """\
+slug: made
+title: Made by avlab
+language: en
+consent: A short check.
+media:
+  tutor_half: {speak: {text: "Bra!", emotion: happy, intensity: 50}}
+blocks:
+  - {id: hearing, kind: headphone_check, test: antiphase, trials: 2, pass_score: 2}
+  - id: judge
+    kind: forced_choice
+    choices: [{id: happy, label: Happy, key: "1"}, {id: sad, label: Sad, key: "2"}]
+    trials:
+      - {id: half, target: tutor_half}
+"""
+
+
+def test_a_console_study_gets_the_clips_avlab_makes_without_uploads(anna, participants):
+    from app.services.uploads import missing_clips
+
+    assert anna.post("/console/new", {"definition": MADE_BY_AVLAB}).status_code == 303
+    study = db.session.scalar(sa.select(Experiment).where(Experiment.slug == "made"))
+    assert missing_clips(db.session, study) == []
+    kinds = {c.clip_id: c.clip_type for c in study.clips}
+    assert kinds["tutor_half"] == "head" and "audio" in set(kinds.values())
+    # Nothing to upload, so recruiting opens, and the runner gets the head clip to play.
+    assert anna.post("/console/s/made/links/open", {}).status_code in (200, 303)
+    token = participants.started(study)
+    clips = [c for i in participants.session(token)["items"] for c in i["clips"]]
+    assert any(c["type"] == "head" and c.get("track_url") for c in clips)
+    # Saving the same definition again keeps the clips made (no second synthesis).
+    before = {c.clip_id: c.media_id for c in study.clips}
+    anna.post("/console/s/made/definition", {"definition": MADE_BY_AVLAB})
+    db.session.refresh(study)
+    assert {c.clip_id: c.media_id for c in study.clips} == before
+
+
 def test_failed_edit_never_replaces_the_working_definition(anna, tutor):
     before = (tutor.definition_yaml, tutor.definition_sha256)
     broken = tutor.definition_yaml.replace("blocks:", "blocks: [", 1)
@@ -313,6 +350,31 @@ def test_pilot_answers_stay_out_of_the_export_unless_asked_and_are_wiped(anna, t
         == 0
     )
     assert db.session.scalar(sa.select(sa.func.count()).select_from(Participant)) == 1
+
+
+def test_pilots_between_real_participants_leave_their_counterbalancing_alone(
+    anna, tutor, participants
+):
+    from app.services.definitions import definition_of
+    from app.services.participants import by_token
+    from avlab_core.design import build_plan
+
+    first = participants.started(tutor)
+    pilot = anna.post("/console/s/tutor/pilot/start").headers["Location"].rsplit("/", 1)[1]
+    participants.consent_and_start(pilot)
+    trial = definition_of(tutor).trials["preference"][0].id
+    anna.post("/console/s/tutor/pilot/preview", {"block": "preference", "trial": trial})
+    second = participants.started(tutor)
+    first_p, pilot_p, second_p = (by_token(db.session, t) for t in (first, pilot, second))
+    assert [first_p.participant_index, second_p.participant_index] == [0, 1]
+    assert pilot_p.participant_index is None and pilot_p.status == "started"
+    assert db.session.get(Experiment, tutor.id).sessions_started == 2
+    # The second real participant's stored order is the plan of index 1, as if no pilot ran.
+    plan = build_plan(
+        definition_of(tutor), seed=second_p.seed, participant_index=1, list_id=second_p.list_id
+    )
+    assert second_p.block_order == list(plan.block_order)
+    assert second_p.choice_orders == {k: list(v) for k, v in plan.choice_orders.items()}
 
 
 def test_preview_runs_one_trial_in_the_real_runner(anna, tutor, participants):
