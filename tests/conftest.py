@@ -95,6 +95,14 @@ def database_template(
 
 
 @pytest.fixture(scope="session")
+def production_template(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """PostgreSQL when configured (as in CI and production), else SQLite: for the one browser
+    run of the whole study, which need not repeat on every backend."""
+    backend = "postgresql" if os.environ.get("TEST_DATABASE_URL") else "sqlite"
+    return make_template(backend, tmp_path_factory)
+
+
+@pytest.fixture(scope="session")
 def sqlite_template(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     """A migrated SQLite database, for browser tests whose server side is backend-neutral."""
     return make_template("sqlite", tmp_path_factory)

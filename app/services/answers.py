@@ -47,6 +47,8 @@ MOVE_AND_COMPLETE = MOVE.values(
 )
 KEY_PATTERN = re.compile(r"^[A-Za-z0-9_-]{8,64}$")
 MAX_RT_MS = 24 * 3600 * 1000
+EARLIEST_TIME = datetime(2000, 1, 1, tzinfo=UTC)
+LATEST_TIME = datetime(2100, 1, 1, tzinfo=UTC)
 
 
 @dataclass(frozen=True)
@@ -74,7 +76,12 @@ def _parse_time(value: Any, field: str) -> datetime | None:
         parsed = datetime.fromisoformat(value.replace("Z", "+00:00"))
     except ValueError:
         raise ApiError(422, "invalid_answer", f"{field} is not an ISO 8601 timestamp") from None
-    return parsed if parsed.tzinfo else parsed.replace(tzinfo=UTC)
+    parsed = parsed if parsed.tzinfo else parsed.replace(tzinfo=UTC)
+    # A browser clock can be off by years, not by centuries: bounding the times keeps the shift
+    # onto the server's clock (``_clock_offset``) inside what a datetime can hold.
+    if not EARLIEST_TIME <= parsed <= LATEST_TIME:
+        raise ApiError(422, "invalid_answer", f"{field} is not between the years 2000 and 2100")
+    return parsed
 
 
 def _number(
@@ -357,7 +364,7 @@ def record_event(session: Session, participant: Participant, payload: Any) -> Cl
     if key is not None:
         seen = session.scalar(sa.select(ClientEvent).where(ClientEvent.key == key))
         if seen is not None:
-            return seen
+            return _own_event(seen, participant)
     received = utcnow()
     at = _parse_time(payload.get("at"), "at")
     event = ClientEvent(
@@ -377,5 +384,12 @@ def record_event(session: Session, participant: Participant, payload: Any) -> Cl
         raced = session.scalar(sa.select(ClientEvent).where(ClientEvent.key == key))
         if raced is None:
             raise
-        return raced
+        return _own_event(raced, participant)
+    return event
+
+
+def _own_event(event: ClientEvent, participant: Participant) -> ClientEvent:
+    """Return an event found by its key, if it is this participant's (keys never cross)."""
+    if event.participant_id != participant.id:
+        raise ApiError(409, "key_reused", "this idempotency key belongs to another event")
     return event

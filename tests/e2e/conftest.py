@@ -150,10 +150,14 @@ def live_server(
 
 @pytest.fixture
 def full_live_server(
-    database_template: dict[str, Any], tmp_path: Path, tutor_full_dir: Path
+    production_template: dict[str, Any], tmp_path: Path, tutor_full_dir: Path
 ) -> Iterator[LiveServer]:
-    """The shipped tutor study as it is (hearing check included), on the current backend."""
-    yield from serve_study(database_template, tmp_path, tutor_full_dir / "experiment.yaml", 3)
+    """The shipped tutor study as it is (hearing check included), on PostgreSQL when configured.
+
+    The whole study runs in a browser once (the keyboard run covers SQLite); what differs
+    between the backends is tested without a browser.
+    """
+    yield from serve_study(production_template, tmp_path, tutor_full_dir / "experiment.yaml", 3)
 
 
 @pytest.fixture

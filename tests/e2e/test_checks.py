@@ -207,6 +207,10 @@ def test_one_participant_meets_every_check_and_the_export_tells(
     wait_phase(page, "intro")
     calibrate(page, shots=True)
     answer_hearing(page, plan, 3, right=True, shot="11-hearing-trial")
+    # Passing dropped the second attempt from the plan, and the trials after it moved up.
+    plan = plan_of(checks_server, token)
+    by_trial = {trial: seq for seq, (_, trial, _) in plan.items()}
+    assert sorted(plan) == list(range(len(plan)))  # numbered without a gap
 
     # Practice with feedback: a wrong answer is told.
     wait_phase(page, "intro")

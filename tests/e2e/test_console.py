@@ -100,6 +100,10 @@ def test_experimenter_runs_a_study_in_the_console(
     )
     preview.wait_for_selector("button.choice:not([disabled])", timeout=30_000)
     preview.locator("button.choice").first.click()
+    # The tutor's practice trials tell the right answer before the session ends.
+    preview.wait_for_selector("#complete, #feedback", timeout=30_000)
+    if preview.locator("#feedback").count():
+        preview.click("#feedback-next")
     preview.wait_for_selector("#complete", timeout=30_000)
     preview.close()
 

@@ -176,6 +176,19 @@ def test_events_are_stored_once_on_the_servers_clock_and_exported_in_order(
     assert bad.status_code == 422 and "partial_play" in bad.get_json()["message"]
     bad = client.post("/api/events", json={**body, "key": "x"}, headers=headers)
     assert bad.status_code == 422
+    # A clock centuries off is refused, not a 500 when shifting onto the server's clock.
+    ancient = {
+        **body,
+        "key": "event-key-0003",
+        "at": "2049-03-08T00:20:56Z",
+        "sent_at": "0001-01-01",
+    }
+    bad = client.post("/api/events", json=ancient, headers=headers)
+    assert bad.status_code == 422 and "sent_at" in bad.get_json()["message"]
+    # Another participant's key is refused, and their event is not handed back.
+    other = participants.started(tutor)
+    bad = client.post("/api/events", json=body, headers={"X-Avlab-Token": other})
+    assert bad.status_code == 409 and bad.get_json()["error"] == "key_reused"
     event = db.session.scalar(sa.select(ClientEvent).where(ClientEvent.key == "event-key-0001"))
     # Happened 5 s before it was sent, whatever the browser's clock says.
     assert abs((event.created_at - event.at).total_seconds() - 5) < 2
