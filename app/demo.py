@@ -156,3 +156,21 @@ def with_placeholder_media(text: str) -> str:
     out = io.StringIO()
     yaml.dump(data, out)
     return out.getvalue()
+
+
+def without_block(text: str, block_id: str) -> str:
+    """Return a definition text with one block removed (everything else as written).
+
+    For runs that exercise the rest of a study without one of its blocks: the load benchmark
+    and the API tests leave the tutor's hearing check out (simulated participants cannot hear).
+    """
+    import io
+
+    from ruamel.yaml import YAML
+
+    yaml = YAML(typ="rt", pure=True)
+    data = yaml.load(text)
+    data["blocks"] = [b for b in data["blocks"] if b["id"] != block_id]
+    out = io.StringIO()
+    yaml.dump(data, out)
+    return out.getvalue()

@@ -53,7 +53,7 @@ class Study:
 def _prepare(url: str, folder: Path, participants: int) -> Study:
     from app import create_app
     from app.cli import upgrade_database
-    from app.demo import make_placeholder_media, with_placeholder_media
+    from app.demo import make_placeholder_media, with_placeholder_media, without_block
     from app.extensions import db
     from app.media import MediaStore
     from app.services import participants as svc
@@ -63,7 +63,11 @@ def _prepare(url: str, folder: Path, participants: int) -> Study:
 
     study = folder / "study"
     study.mkdir(parents=True)
-    text = with_placeholder_media((ROOT / "examples/tutor/experiment.yaml").read_text())
+    # Simulated participants cannot hear: the hearing check is left out (its answers take the
+    # same path as every other answer).
+    text = without_block(
+        with_placeholder_media((ROOT / "examples/tutor/experiment.yaml").read_text()), "hearing"
+    )
     (study / "experiment.yaml").write_text(text)
     make_placeholder_media(load_definition(text), study, context_seconds=0.2, target_seconds=0.4)
     media = folder / "media"

@@ -166,7 +166,7 @@ def client(app: Flask) -> FlaskClient:
 
 
 def _tutor_folder(folder: Path, *, hearing_check: bool) -> Path:
-    from app.demo import make_placeholder_media, with_placeholder_media
+    from app.demo import make_placeholder_media, with_placeholder_media, without_block
     from avlab_core.definition import load_definition
 
     text = with_placeholder_media(TUTOR_DEFINITION.read_text(encoding="utf-8"))
@@ -176,20 +176,6 @@ def _tutor_folder(folder: Path, *, hearing_check: bool) -> Path:
     definition = load_definition(text)
     make_placeholder_media(definition, folder, context_seconds=0.2, target_seconds=0.4)
     return folder
-
-
-def without_block(text: str, block_id: str) -> str:
-    """Return a definition text with one block removed (everything else as written)."""
-    import io
-
-    from ruamel.yaml import YAML
-
-    yaml = YAML(typ="rt", pure=True)
-    data = yaml.load(text)
-    data["blocks"] = [b for b in data["blocks"] if b["id"] != block_id]
-    out = io.StringIO()
-    yaml.dump(data, out)
-    return out.getvalue()
 
 
 @pytest.fixture(scope="session")
