@@ -64,7 +64,8 @@ def _drop_later_attempts(session: Session, participant: Participant, block_id: s
         sa.select(Presentation.id, Presentation.seq).where(
             Presentation.participant_id == participant.id,
             Presentation.block == block_id,
-            Presentation.id.not_in(sa.select(Answer.presentation_id)),
+            # Correlated, so only this participant's answers are looked at, not every answer.
+            ~sa.exists().where(Answer.presentation_id == Presentation.id),
         )
     ).all()
     if not dropped:
