@@ -73,8 +73,8 @@ def configure_settings(app: Flask, config: type[Config] | dict[str, Any] | None)
         )
     app.config["SQLALCHEMY_DATABASE_URI"] = _normalise_db_url(app.config["SQLALCHEMY_DATABASE_URI"])
     if app.config["SQLALCHEMY_DATABASE_URI"].startswith("sqlite"):
-        # SQLite's pool has no use for pre-ping, and the in-memory database must be one
-        # connection shared by every thread (the test client runs views in this thread).
+        # The in-memory database must be one connection shared by every thread (the test
+        # client runs views in this thread).
         options: dict[str, Any] = {
             "connect_args": {"check_same_thread": False},
             "hide_parameters": True,
@@ -132,10 +132,19 @@ def register_security(app: Flask) -> None:
 
 def register_extensions(app: Flask) -> None:
     """Bind the extensions to this app."""
-    from app.extensions import csrf, db, limiter, login_manager, migrate, register_sqlite_pragmas
+    from app.extensions import (
+        csrf,
+        db,
+        limiter,
+        login_manager,
+        migrate,
+        register_idle_ping,
+        register_sqlite_pragmas,
+    )
     from app.models import User
 
     register_sqlite_pragmas()
+    register_idle_ping()
     db.init_app(app)
     migrate.init_app(app, db, directory=str(MIGRATIONS), render_as_batch=True)
     csrf.init_app(app)

@@ -9,7 +9,8 @@ class Config:
     SECRET_KEY: str | None = None  # create_app fills it from SECRET_KEY or the instance folder
     SQLALCHEMY_DATABASE_URI: str | None = None  # None -> sqlite file in the instance folder
     # hide_parameters: a failing statement is logged without its values (demographics, answers).
-    SQLALCHEMY_ENGINE_OPTIONS: dict = {"pool_pre_ping": True, "hide_parameters": True}
+    # No pool_pre_ping: idle connections are tested instead (app.extensions.register_idle_ping).
+    SQLALCHEMY_ENGINE_OPTIONS: dict = {"hide_parameters": True}
     MAX_CONTENT_LENGTH = 512 * 1024 * 1024  # media uploads; API bodies are checked separately
     MAX_ANSWER_BYTES = 64 * 1024
     SESSION_COOKIE_HTTPONLY = True

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sqlite3
+import time
 from typing import Any
 
 from flask_limiter import Limiter
@@ -13,7 +14,9 @@ from flask_sqlalchemy import SQLAlchemy
 from flask_wtf import CSRFProtect
 from sqlalchemy import MetaData, event
 from sqlalchemy.engine import Engine
+from sqlalchemy.exc import DisconnectionError
 from sqlalchemy.orm import DeclarativeBase
+from sqlalchemy.pool import Pool
 
 NAMING_CONVENTION = {
     "ix": "ix_%(column_0_label)s",
@@ -37,10 +40,47 @@ login_manager = LoginManager()
 limiter = Limiter(key_func=get_remote_address)
 
 
+# A pooled server connection unused this long is tested before a request gets it.
+IDLE_PING_S = 10.0
+
+
 def register_sqlite_pragmas() -> None:
     """Install the SQLite connection pragmas once per process (not at import time)."""
     if not event.contains(Engine, "connect", _sqlite_pragmas):
         event.listen(Engine, "connect", _sqlite_pragmas)
+
+
+def register_idle_ping() -> None:
+    """Test a pooled database server connection before use only when it has been idle.
+
+    SQLAlchemy's ``pool_pre_ping`` pings on every checkout: a round trip and about a tenth of
+    the answer path's CPU. A connection in steady use needs no ping: if the server went away
+    meanwhile, the statement fails as a disconnect, SQLAlchemy drops the whole pool, and the
+    request answers 503 ``unavailable``, which the browser retries. A connection that sat
+    idle (the server may have restarted or closed it) is pinged, and replaced when dead.
+    """
+    if not event.contains(Pool, "checkout", _ping_if_idle):
+        event.listen(Pool, "checkin", _idle_since)
+        event.listen(Pool, "checkout", _ping_if_idle)
+
+
+def _idle_since(_dbapi_connection: Any, record: Any) -> None:
+    if record is not None:
+        record.info["idle_since"] = time.monotonic()
+
+
+def _ping_if_idle(dbapi_connection: Any, record: Any, _proxy: Any) -> None:
+    if isinstance(dbapi_connection, sqlite3.Connection):
+        return  # a file, not a server: nothing to lose between requests
+    since = record.info.get("idle_since")
+    if since is None or time.monotonic() - since < IDLE_PING_S:
+        return
+    try:
+        cursor = dbapi_connection.cursor()
+        cursor.execute("SELECT 1")
+        cursor.close()
+    except Exception as exc:  # any failure: the pool retries with a fresh connection
+        raise DisconnectionError() from exc
 
 
 def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:

@@ -5,8 +5,14 @@ setup (`avlab serve` with one waitress process; Debian's nginx with TLS in front
 `avlab serve --workers N`), clients answer the tutor study's items for a few seconds at
 16, 64 and 256 concurrent clients, with short pauses and 5 % of the answers sent a second
 time. It prints answers/s, p50/p99 of an answer, the same server's /healthz rate at 16
-clients and the ratio of the two, then checks the database: every acknowledged answer
-stored, none twice. ``--crowd N`` adds N participants answering every ~2 s.
+clients and two ratios: answers/s over /healthz/s ("ratio"; the clients pause between
+answers and not between /healthz requests, so it is bounded by the pauses at 16 clients), and
+the CPU one /healthz request costs the avlab processes over what one answer costs them ("CPU
+ratio": the answer path's cost against the cheapest request that reads the database). Under
+each stage a line tells the CPU ms per answer of every process group (avlab, nginx,
+PostgreSQL, the load generator) and how busy the machine was. Then it checks the database:
+every acknowledged answer stored, none twice. ``--crowd N`` adds N participants answering
+every ~2 s.
 
     .venv/bin/python bench/bench_load.py                 # about two minutes on SQLite
     .venv/bin/python bench/bench_load.py --pg postgresql://postgres@127.0.0.1:5432/test
@@ -35,6 +41,7 @@ import sqlalchemy as sa
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from bench.cpu import snapshot, spent  # noqa: E402
 from bench.participants import Client, Ledger, percentile  # noqa: E402
 from bench.proxy import free_port, start_nginx  # noqa: E402
 
@@ -88,8 +95,16 @@ def _prepare(url: str, folder: Path, participants: int) -> Study:
     return Study(url, media, tokens)
 
 
+@dataclass
+class Served:
+    """A running setup: its address and the processes whose CPU is counted per group."""
+
+    url: str
+    groups: dict[str, set[int]]
+
+
 @contextmanager
-def serving(study: Study, folder: Path, workers: int) -> Iterator[str]:
+def serving(study: Study, folder: Path, workers: int) -> Iterator[Served]:
     """Serve the study: one waitress process, or gunicorn workers behind nginx (TLS)."""
     port = free_port()
     env = {
@@ -112,11 +127,14 @@ def serving(study: Study, folder: Path, workers: int) -> Iterator[str]:
     nginx = None
     try:
         _wait(f"http://127.0.0.1:{port}/healthz", proc)
+        groups = {"avlab": {proc.pid}, "load generator": {os.getpid()}}
         if workers == 1:
-            yield f"http://127.0.0.1:{port}"
+            yield Served(f"http://127.0.0.1:{port}", groups)
         else:
             nginx = start_nginx(port, folder / f"nginx-{workers}", study.media)
-            yield f"https://127.0.0.1:{nginx.tls_port}"
+            yield Served(
+                f"https://127.0.0.1:{nginx.tls_port}", {**groups, "nginx": {nginx.proc.pid}}
+            )
     finally:
         if nginx is not None:
             nginx.stop()
@@ -148,6 +166,19 @@ class Stage:
     p50: float
     p99: float
     errors: int
+    cpu_s: dict[str, float]  # CPU seconds per process group while the clock ran
+
+    def avlab_ms(self) -> float:
+        """Return the CPU ms one answer cost the avlab processes (server side only)."""
+        return 1000 * self.cpu_s.get("avlab", 0.0) / max(self.answers, 1)
+
+    def cpu_line(self) -> str:
+        """Return what one answer cost in CPU per process group, and how busy the machine was."""
+        parts = ", ".join(
+            f"{name} {1000 * s / max(self.answers, 1):.2f}" for name, s in self.cpu_s.items()
+        )
+        busy = sum(self.cpu_s.values()) / (self.seconds * (os.cpu_count() or 1))
+        return f"    CPU ms per answer: {parts} (machine {100 * busy:.0f} % busy)"
 
     @property
     def rate(self) -> float:
@@ -156,7 +187,7 @@ class Stage:
 
 
 def answer_stage(
-    base: str,
+    served: Served,
     study: Study,
     clients: int,
     seconds: float,
@@ -168,11 +199,14 @@ def answer_stage(
     The first session of each client is loaded before the clock starts: a stage measures
     answering, not a crowd of page loads at its first instant.
     """
+    base = served.url
     counts = [0] * clients
     latencies: list[list[float]] = [[] for _ in range(clients)]
     clock: dict[str, float] = {}
+    cpu: dict[str, dict] = {}
 
     def go() -> None:  # runs once every client is ready, before any is released
+        cpu["before"] = snapshot()
         clock["start"] = time.monotonic()
         clock["stop"] = clock["start"] + seconds
 
@@ -235,9 +269,12 @@ def answer_stage(
     for t in threads:
         t.join()
     elapsed = time.monotonic() - clock["start"]
+    used = spent(cpu["before"], snapshot(), served.groups)
     flat = [ms for part in latencies for ms in part]
     errors = sum(n for s, n in ledger.statuses.items() if s >= 500)
-    return Stage(clients, elapsed, sum(counts), percentile(flat, 50), percentile(flat, 99), errors)
+    return Stage(
+        clients, elapsed, sum(counts), percentile(flat, 50), percentile(flat, 99), errors, used
+    )
 
 
 def _response(doc: dict, item: dict) -> object:
@@ -246,8 +283,11 @@ def _response(doc: dict, item: dict) -> object:
     return _response_for(doc, item)
 
 
-def healthz_rate(base: str, clients: int, seconds: float) -> float:
-    """Return /healthz requests per second over keep-alive connections."""
+def healthz_rate(served: Served, clients: int, seconds: float) -> tuple[float, float]:
+    """Return /healthz requests per second over keep-alive connections, and the CPU ms one
+    request cost the avlab processes."""
+    base = served.url
+    before = snapshot()
     stop = time.monotonic() + seconds
     counts = [0] * clients
 
@@ -264,7 +304,9 @@ def healthz_rate(base: str, clients: int, seconds: float) -> float:
         t.start()
     for t in threads:
         t.join()
-    return sum(counts) / (time.monotonic() - started)
+    elapsed = time.monotonic() - started
+    avlab_s = spent(before, snapshot(), served.groups)["avlab"]
+    return sum(counts) / elapsed, 1000 * avlab_s / max(sum(counts), 1)
 
 
 def check_database(url: str, ledger: Ledger) -> str:
@@ -322,7 +364,7 @@ def main() -> None:
     )
     print(
         f"{'backend':<11}{'setup':<20}{'clients':>8}{'answers/s':>11}{'p50 ms':>9}"
-        f"{'p99 ms':>9}{'5xx':>6}{'healthz/s':>11}{'ratio':>7}"
+        f"{'p99 ms':>9}{'5xx':>6}{'healthz/s':>11}{'ratio':>7}{'CPU ratio':>11}"
     )
     folder = Path(tempfile.mkdtemp(prefix="avlab-bench-"))
     try:
@@ -338,20 +380,22 @@ def main() -> None:
             for workers in (1, args.workers):
                 setup = "1 worker" if workers == 1 else f"nginx+{workers} workers"
                 ledger = Ledger()
-                with serving(study, work / f"serve-{workers}", workers) as base_url:
-                    health = healthz_rate(base_url, 16, min(args.seconds, 4))
+                with serving(study, work / f"serve-{workers}", workers) as served:
+                    health, health_cpu = healthz_rate(served, 16, min(args.seconds, 4))
+                    print(f"    /healthz: {health_cpu:.2f} CPU ms per request in avlab")
                     for n in clients:
-                        stage = answer_stage(base_url, study, n, args.seconds, pause, ledger)
-                        ratio = stage.rate / health if n == clients[0] else float("nan")
+                        stage = answer_stage(served, study, n, args.seconds, pause, ledger)
                         print(
                             f"{backend:<11}{setup:<20}{n:>8}{stage.rate:>11.0f}"
                             f"{stage.p50:>9.1f}{stage.p99:>9.1f}{stage.errors:>6}"
-                            f"{health:>11.0f}{ratio:>7.2f}",
+                            f"{health:>11.0f}{stage.rate / health:>7.2f}"
+                            f"{health_cpu / stage.avlab_ms():>11.2f}",
                             flush=True,
                         )
+                        print(stage.cpu_line(), flush=True)
                     if args.crowd:
                         crowd = answer_stage(
-                            base_url,
+                            served,
                             study,
                             args.crowd,
                             max(args.seconds, 20),
@@ -364,6 +408,7 @@ def main() -> None:
                             f"{'(crowd, ~2 s pauses)':>18}",
                             flush=True,
                         )
+                        print(crowd.cpu_line(), flush=True)
                 print(f"{backend:<11}{setup:<20}database check: {check_database(url, ledger)}")
     finally:
         if args.pg and not args.sqlite_only:

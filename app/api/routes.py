@@ -41,11 +41,14 @@ def _check_origin() -> None:
         raise ApiError(403, "bad_origin", "requests from other sites are refused")
 
 
+def _unknown_session() -> ApiError:
+    return ApiError(404, "unknown_session", f"no session for this {TOKEN_HEADER} token")
+
+
 def _participant() -> Participant:
-    token = request.headers.get(TOKEN_HEADER, "")
-    participant = participant_svc.by_token(db.session, token)
+    participant = participant_svc.by_token(db.session, request.headers.get(TOKEN_HEADER, ""))
     if participant is None:
-        raise ApiError(404, "unknown_session", f"no session for this {TOKEN_HEADER} token")
+        raise _unknown_session()
     return participant
 
 
@@ -80,11 +83,14 @@ def session_state() -> Response:
 def post_answer() -> tuple[Response, int]:
     """Store one answer (idempotent by its key); 201 when stored now, 200 when already."""
     body = _json_body()
-    participant = _participant()
-    recorded = answer_svc.record_answer(db.session, participant, body)
+    # The answer path reads plain values, not the ORM participant (see app.services.answers).
+    state = answer_svc.answer_state(db.session, request.headers.get(TOKEN_HEADER, ""))
+    if state is None:
+        raise _unknown_session()
+    recorded = answer_svc.record_answer(db.session, state, body)
     completion = None
     if recorded.completed:
-        completion = completion_for(participant)
+        completion = completion_for(db.session.get(Participant, recorded.participant_id))
     body = {
         "answer_id": recorded.answer_id,
         "seq": recorded.seq,

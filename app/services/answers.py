@@ -14,41 +14,99 @@ from sqlalchemy.orm import Session
 
 from app.errors import ApiError
 from app.integrity import CHAINED_FIELDS, link
-from app.models import Answer, ClientEvent, Participant, Presentation, utcnow
-from app.services.definitions import definition_of
+from app.models import Answer, ClientEvent, Experiment, Participant, Presentation, utcnow
+from app.services.definitions import definition_by_hash
 from app.services.hearing import settle_attempt
-from app.services.participants import progress
+from avlab_core.definition import Definition
 from avlab_core.export_contract import EVENT_KINDS
 from avlab_core.kinds import AnswerInvalid, Context, kind_of
 
 # The answer path's statements, built once at import (building them is a good part of the
-# cost of a request otherwise); values come as bound parameters.
-INSERT_ANSWER = sa.insert(Answer).returning(Answer.id)
-PRESENTATION = sa.select(Presentation).where(
-    Presentation.participant_id == sa.bindparam("participant"),
-    Presentation.seq == sa.bindparam("seq"),
+# cost of a request otherwise); values come as bound parameters. They are Core statements on
+# the tables, run on the session's connection: an answer needs no ORM object, and loading
+# one (with its experiment's definition text) was most of the cost of a request.
+PARTICIPANT = Participant.__table__
+PRESENTATION_TABLE = Presentation.__table__
+ANSWER = Answer.__table__
+# What an answer needs, in one statement: the session's counters and state, the hash of its
+# experiment's definition, and the one presentation that may be answered next.
+STATE = (
+    sa.select(
+        PARTICIPANT.c.id,
+        PARTICIPANT.c.status,
+        PARTICIPANT.c.answered,
+        PARTICIPANT.c["items"],
+        PARTICIPANT.c.answer_chain,
+        Experiment.__table__.c.definition_sha256,
+        PRESENTATION_TABLE.c.id.label("presentation_id"),
+        PRESENTATION_TABLE.c.block,
+        PRESENTATION_TABLE.c.trial,
+        PRESENTATION_TABLE.c.kind,
+        PRESENTATION_TABLE.c.first,
+    )
+    .join(Experiment.__table__, Experiment.__table__.c.id == PARTICIPANT.c.experiment_id)
+    .outerjoin(
+        PRESENTATION_TABLE,
+        (PRESENTATION_TABLE.c.participant_id == PARTICIPANT.c.id)
+        & (PRESENTATION_TABLE.c.seq == PARTICIPANT.c.answered),
+    )
+    .where(PARTICIPANT.c.token == sa.bindparam("token"))
+)
+DEFINITION_TEXT = sa.select(Experiment.__table__.c.definition_yaml).where(
+    Experiment.__table__.c.definition_sha256 == sa.bindparam("sha")
+)
+INSERT_ANSWER = sa.insert(ANSWER).returning(ANSWER.c.id)
+BY_KEY = (
+    sa.select(ANSWER.c.id, PRESENTATION_TABLE.c.seq, PRESENTATION_TABLE.c.participant_id)
+    .join(PRESENTATION_TABLE, PRESENTATION_TABLE.c.id == ANSWER.c.presentation_id)
+    .where(ANSWER.c.idempotency_key == sa.bindparam("key"))
 )
 # The conditional UPDATE that gives this request its trial: it matches only while nobody else
 # has answered ``seq``, and the database serialises it per participant.
 MOVE = (
-    sa.update(Participant)
-    .where(
-        Participant.id == sa.bindparam("participant"), Participant.answered == sa.bindparam("seq")
-    )
+    sa.update(PARTICIPANT)
+    .where(PARTICIPANT.c.id == sa.bindparam("participant"))
+    .where(PARTICIPANT.c.answered == sa.bindparam("seq"))
     .values(
         answered=sa.bindparam("next"),
         answer_chain=sa.bindparam("chain"),
         last_seen_at=sa.bindparam("now"),
     )
-    .execution_options(synchronize_session=False)
 )
 MOVE_AND_COMPLETE = MOVE.values(
-    status="completed", completed_at=sa.bindparam("now", type_=Participant.completed_at.type)
+    status="completed", completed_at=sa.bindparam("now", type_=PARTICIPANT.c.completed_at.type)
 )
 KEY_PATTERN = re.compile(r"^[A-Za-z0-9_-]{8,64}$")
+MAX_TOKEN_LENGTH = 64
 MAX_RT_MS = 24 * 3600 * 1000
 EARLIEST_TIME = datetime(2000, 1, 1, tzinfo=UTC)
 LATEST_TIME = datetime(2100, 1, 1, tzinfo=UTC)
+
+
+@dataclass(frozen=True)
+class Trial:
+    """The presentation an answer is for (plain values read with the session's state)."""
+
+    id: int
+    seq: int
+    block: str
+    trial: str
+    kind: str
+    first: str | None
+
+
+@dataclass(frozen=True)
+class AnswerState:
+    """What storing an answer needs to know of its session, read in one statement."""
+
+    token: str
+    participant_id: int
+    status: str
+    answered: int
+    items: int
+    chain: str | None
+    definition_sha256: str
+    next_trial: Trial | None  # the presentation numbered ``answered``; None when all are
 
 
 @dataclass(frozen=True)
@@ -65,6 +123,44 @@ class Recorded:
     answered: int
     total: int
     status: str  # the session's status after the answer (``screened_out`` after a failed check)
+    participant_id: int
+
+
+def answer_state(session: Session, token: str) -> AnswerState | None:
+    """Return the state of the session with this personal token, or None for no such session."""
+    if not token or len(token) > MAX_TOKEN_LENGTH:
+        return None
+    row = session.connection().execute(STATE, {"token": token}).one_or_none()
+    if row is None:
+        return None
+    trial = (
+        None
+        if row.presentation_id is None
+        else Trial(row.presentation_id, row.answered, row.block, row.trial, row.kind, row.first)
+    )
+    return AnswerState(
+        token,
+        row.id,
+        row.status,
+        row.answered,
+        row.items,
+        row.answer_chain,
+        row.definition_sha256,
+        trial,
+    )
+
+
+def _definition(session: Session, state: AnswerState) -> Definition:
+    """Return the session's definition; its text is read only the first time in a process."""
+    return definition_by_hash(
+        state.definition_sha256,
+        lambda: (
+            session.connection()
+            .execute(DEFINITION_TEXT, {"sha": state.definition_sha256})
+            .scalars()
+            .first()
+        ),
+    )
 
 
 def _parse_time(value: Any, field: str) -> datetime | None:
@@ -112,28 +208,19 @@ def _flag(payload: dict[str, Any], field: str) -> bool | None:
     return value
 
 
-def first_unanswered(session: Session, participant: Participant) -> Presentation | None:
-    """Return the participant's first presentation without an answer, or None when done.
-
-    Answers are stored in plan order, so it is the presentation numbered ``answered``.
-    """
-    return session.scalar(
-        PRESENTATION, {"participant": participant.id, "seq": participant.answered}
-    )
-
-
-def record_answer(session: Session, participant: Participant, payload: Any) -> Recorded:
+def record_answer(session: Session, state: AnswerState, payload: Any) -> Recorded:
     """Validate and store one answer; the same idempotency key sent again is stored once.
 
-    Refusals (nothing stored): 409 ``already_answered`` for a second answer to a trial (another
-    tab), 409 ``out_of_order`` for an answer ahead of the first unanswered trial, 409
-    ``session_completed``, 404 ``no_such_trial``, 422 ``invalid_answer``.
+    ``state`` is the session's, from ``answer_state``. Refusals (nothing stored): 409
+    ``already_answered`` for a second answer to a trial (another tab), 409 ``out_of_order`` for
+    an answer ahead of the first unanswered trial, 409 ``session_completed``, 404
+    ``no_such_trial``, 422 ``invalid_answer``.
 
     Answers are stored strictly in plan order, so the participant's ``answered`` counter is the
     one seq that may be answered next. The request that moves it (a conditional UPDATE, which
     the database serialises per participant) is the one that stores the answer; a racing
-    duplicate finds it moved and answers as a replay. A fresh answer costs three statements
-    after the participant's lookup: the presentation, the UPDATE and the INSERT.
+    duplicate finds it moved and answers as a replay. A fresh answer costs two statements
+    after the state's: the UPDATE and the INSERT.
     """
     if not isinstance(payload, dict):
         raise ApiError(400, "bad_request", "the body must be a JSON object")
@@ -143,41 +230,40 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
             422, "invalid_answer", "idempotency_key must be 8 to 64 letters, digits, '-' or '_'"
         )
     seq = payload.get("seq")
-    if participant.status != "started" or seq != participant.answered:
+    if state.status != "started" or seq != state.answered:
         existing = _answer_by_key(session, key)
         if existing is not None:
-            return _replay(session, participant, existing)
-    if participant.status == "completed":
+            return _replay(state, existing)
+    if state.status == "completed":
         raise ApiError(
             409, "session_completed", "This session is complete; nothing more can be answered."
         )
-    if participant.status == "screened_out":
+    if state.status == "screened_out":
         raise ApiError(409, "screened_out", "This session ended at the hearing check.")
-    if participant.status != "started":
+    if state.status != "started":
         raise ApiError(409, "not_started", "The session has not started yet.")
     seq = _number(payload, "seq", low=0, high=10**6, integer=True)
     if seq is None:
         raise ApiError(422, "invalid_answer", "seq (the trial's number in the session) is required")
-    if seq >= participant.items:
+    if seq >= state.items:
         raise ApiError(404, "no_such_trial", f"this session has no trial number {seq}")
-    if seq < participant.answered:
+    if seq < state.answered:
         raise _already_answered(seq)
-    if seq > participant.answered:
-        raise ApiError(
-            409, "out_of_order", f"trial number {participant.answered} must be answered first"
-        )
-    presentation = session.scalar(PRESENTATION, {"participant": participant.id, "seq": seq})
-    if presentation is None:
+    if seq > state.answered:
+        raise ApiError(409, "out_of_order", f"trial number {state.answered} must be answered first")
+    trial = state.next_trial
+    if trial is None:
         raise ApiError(404, "no_such_trial", f"this session has no trial number {seq}")
-    values = _answer_values(participant, presentation, payload, key)
-    values["chain"] = link(participant.answer_chain, _chained_fields(values, presentation))
-    total = participant.items
+    values = _answer_values(_definition(session, state), trial, payload, key)
+    values["chain"] = link(state.chain, _chained_fields(values, trial))
+    total = state.items
     completed = seq + 1 >= total
     now = values["received_at"]
-    moved = session.execute(
+    connection = session.connection()
+    moved = connection.execute(
         MOVE_AND_COMPLETE if completed else MOVE,
         {
-            "participant": participant.id,
+            "participant": state.participant_id,
             "seq": seq,
             "next": seq + 1,
             "chain": values["chain"],
@@ -186,32 +272,36 @@ def record_answer(session: Session, participant: Participant, payload: Any) -> R
     ).rowcount
     if moved != 1:
         session.rollback()
-        return _after_race(session, participant, key, seq)
+        return _after_race(session, state, key, seq)
     try:
-        # A Core INSERT: no ORM unit of work for a row this request never reads again.
-        answer_id = session.execute(INSERT_ANSWER, values).scalar_one()
+        answer_id = connection.execute(INSERT_ANSWER, values).scalar_one()
     except IntegrityError:
         session.rollback()
-        return _after_race(session, participant, key, seq)
-    if presentation.kind == "headphone_check":
+        return _after_race(session, state, key, seq)
+    status = "completed" if completed else "started"
+    if trial.kind == "headphone_check":
         # Grading may drop the later attempts (shortening the plan) or screen the participant
-        # out; a plan shortened to what is answered is complete.
-        settle_attempt(session, participant, presentation)
+        # out; a plan shortened to what is answered is complete. Rare enough (a few answers a
+        # session) for the ORM objects the grading works on.
+        participant = session.get(Participant, state.participant_id)
+        assert participant is not None
+        settle_attempt(session, participant, session.get(Presentation, trial.id))
         total = participant.items
         if participant.status == "started" and seq + 1 >= total:
             completed = True
             participant.status = "completed"
             participant.completed_at = now
-    status = "completed" if completed else participant.status
+        status = participant.status
     session.commit()
-    return Recorded(answer_id, seq, True, completed, seq + 1, total, status)
+    return Recorded(answer_id, seq, True, completed, seq + 1, total, status, state.participant_id)
 
 
-def _after_race(session: Session, participant: Participant, key: str, seq: int) -> Recorded:
+def _after_race(session: Session, state: AnswerState, key: str, seq: int) -> Recorded:
     """Answer a request that lost the race for its trial: a replay if it was its own key."""
     raced = _answer_by_key(session, key)
     if raced is not None:
-        return _replay(session, participant, raced)
+        # The counters moved since ``state`` was read: the replay tells the ones after the race.
+        return _replay(answer_state(session, state.token) or state, raced)
     raise _already_answered(seq)
 
 
@@ -221,37 +311,37 @@ def _already_answered(seq: int) -> ApiError:
     )
 
 
-def _chained_fields(values: dict[str, Any], presentation: Presentation) -> dict[str, Any]:
+def _chained_fields(values: dict[str, Any], trial: Trial) -> dict[str, Any]:
     """Return what the hash chain covers of an answer (``app.integrity.CHAINED_FIELDS``)."""
     row = {name: values.get(name) for name in CHAINED_FIELDS}
-    row.update(seq=presentation.seq, block=presentation.block, trial=presentation.trial)
+    row.update(seq=trial.seq, block=trial.block, trial=trial.trial)
     return row
 
 
-def _answer_by_key(session: Session, key: str) -> Answer | None:
-    return session.scalar(sa.select(Answer).where(Answer.idempotency_key == key))
+def _answer_by_key(session: Session, key: str) -> sa.Row | None:
+    """Return (id, seq, participant_id) of the answer stored under this key, if any."""
+    return session.connection().execute(BY_KEY, {"key": key}).one_or_none()
 
 
-def _replay(session: Session, participant: Participant, answer: Answer) -> Recorded:
-    if answer.presentation.participant_id != participant.id:
+def _replay(state: AnswerState, answer: sa.Row) -> Recorded:
+    if answer.participant_id != state.participant_id:
         raise ApiError(409, "key_reused", "this idempotency key belongs to another answer")
-    answered, total = progress(session, participant)
     return Recorded(
         answer.id,
-        answer.presentation.seq,
+        answer.seq,
         False,
-        participant.status == "completed",
-        answered,
-        total,
-        participant.status,
+        state.status == "completed",
+        state.answered,
+        state.items,
+        state.status,
+        state.participant_id,
     )
 
 
 def _answer_values(
-    participant: Participant, presentation: Presentation, payload: dict[str, Any], key: str
+    definition: Definition, presentation: Trial, payload: dict[str, Any], key: str
 ) -> dict[str, Any]:
     """Validate an answer against its trial; return the answer row's column values."""
-    definition = definition_of(participant.experiment)
     block = definition.block(presentation.block)
     trial = definition.trial(presentation.block, presentation.trial)
     rules = getattr(block, "answer", None)

@@ -3,20 +3,39 @@
 from __future__ import annotations
 
 import hashlib
-from functools import lru_cache
+import threading
+from collections.abc import Callable
 
 from app.models import Experiment
 from avlab_core.definition import Definition, load_definition
 
+# Parsed definitions by the SHA-256 of their text. A few studies per instance, a few versions
+# each: the oldest goes when there are more than this.
+CACHED_DEFINITIONS = 64
+_parsed: dict[str, Definition] = {}
+_parsing = threading.Lock()  # only for inserting: a read needs no lock
 
-@lru_cache(maxsize=64)
-def _parse(sha256: str, text: str) -> Definition:
-    return load_definition(text)
+
+def definition_by_hash(sha256: str, text: Callable[[], str]) -> Definition:
+    """Return the definition whose text has this hash, parsed once per process.
+
+    ``text`` gives the text and is called only when this hash is not parsed yet, so that the
+    answer path does not read the definition from the database on every request. Two threads
+    may parse one text at once; both get equal definitions.
+    """
+    found = _parsed.get(sha256)
+    if found is None:
+        found = load_definition(text())
+        with _parsing:
+            if len(_parsed) >= CACHED_DEFINITIONS:
+                _parsed.pop(next(iter(_parsed)), None)
+            _parsed[sha256] = found
+    return found
 
 
 def definition_of(experiment: Experiment) -> Definition:
     """Return the experiment's parsed definition (parsed once per text per process)."""
-    return _parse(experiment.definition_sha256, experiment.definition_yaml)
+    return definition_by_hash(experiment.definition_sha256, lambda: experiment.definition_yaml)
 
 
 def text_sha256(text: str) -> str:

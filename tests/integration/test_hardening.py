@@ -307,10 +307,11 @@ def test_participant_counters_follow_the_answers(tutor, participants):
     participant = db.session.scalar(sa.select(Participant).where(Participant.token == token))
     db.session.refresh(participant)
     assert (participant.answered, participant.items) == (3, 54)
-    from app.services.answers import first_unanswered
+    from app.services.answers import answer_state
     from app.services.participants import progress
 
-    assert first_unanswered(db.session, participant).seq == 3
+    state = answer_state(db.session, token)
+    assert (state.answered, state.items, state.next_trial.seq) == (3, 54, 3)
     assert progress(db.session, participant) == (3, 54)
 
 
