@@ -149,6 +149,12 @@ class Behaviour:
     resend_share: float = 0.05  # answers sent once more after their acknowledgement
     max_answers: int | None = None  # stop early (None: the whole session)
     deadline_s: float = 300.0
+    # Sent with each answer. The bench's own claims played_to_end without the target's event
+    # log (stored as false: the server wants the evidence); the e2e tests, which check the
+    # export, send the log as the runner does.
+    playback: dict[str, Any] = field(
+        default_factory=lambda: {"onset_lag_ms": 12.5, "played_to_end": True, "stalls": 0}
+    )
 
 
 def run_participant(
@@ -187,7 +193,7 @@ def run_participant(
                 "response": _response_for(doc, item),
                 "rt_ms": round(random.uniform(300, 2500), 1),
                 "replays": 0,
-                "playback": {"onset_lag_ms": 12.5, "played_to_end": True, "stalls": 0},
+                "playback": behaviour.playback,
             }
             status, reply = client.send_until_stored(body, deadline)
             if not 200 <= status < 300:
