@@ -9,15 +9,16 @@ import sys
 import time
 import urllib.request
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import pytest
 from playwright.sync_api import Browser, Page, sync_playwright
 
+from bench.participants import Behaviour, Ledger, run_participant
 from synthesis.render import CHROMIUM, CHROMIUM_ARGS
-from tests.conftest import ROOT, database_url_for
+from tests.conftest import PLAYED_EVENTS, ROOT, database_url_for
 
 ARTIFACTS = ROOT / "test-artifacts"
 
@@ -67,6 +68,30 @@ class LiveServer:
                 "MEDIA_FOLDER": str(self.media_folder),
             }
         )
+
+
+# Answers sent through the API in place of trials the browser runs once elsewhere: at once,
+# each sent once, with the playback log of a target that played to its end (as the runner
+# sends it), so that the export's checks of response times and playback hold for them too.
+API_ANSWERS = Behaviour(
+    pause_s=(0.0, 0.0),
+    resend_share=0.0,
+    deadline_s=60.0,
+    playback={"onset_lag_ms": 12.5, "played_to_end": True, "stalls": 0, "events": PLAYED_EVENTS},
+)
+
+
+def answer_through_api(server: LiveServer, token: str, count: int) -> None:
+    """Answer a started participant's next ``count`` unanswered items through the participant
+    JSON API, in plan order (``bench.participants``: forced choices and pairs at random).
+
+    The page showing the participant must be reloaded afterwards: the runner resumes at the
+    first unanswered item.
+    """
+    ledger = Ledger()
+    run_participant(server.url, token, ledger, replace(API_ANSWERS, max_answers=count))
+    assert not ledger.errors, ledger.errors
+    assert len(ledger.acknowledged) == count, f"{len(ledger.acknowledged)} of {count} stored"
 
 
 def serve_study(

@@ -1,10 +1,18 @@
-"""A participant does the whole tutor study in headless Chromium against `avlab serve`.
+"""A participant does the tutor study in headless Chromium against `avlab serve`.
 
-Once on a phone by touch, the shipped study as it is (its hearing check, then Test 1 with a
-reload in the middle and a network drop whose answers are queued in the browser and delivered
-afterwards, Test 2 with the pairwise controls on one row), once by keyboard only on a desktop
-(the tests without the hearing check). The export afterwards must hold exactly 48 + 3 + 2
-rows of the tests for that participant, with sensible response times and playback logs.
+The whole study runs in a browser once: on a phone by touch, the shipped study as it is (its
+hearing check, then Test 1 with a reload in the middle and a network drop whose answers are
+queued in the browser and delivered afterwards, Test 2 with the pairwise controls on one row);
+the export afterwards must hold exactly 48 + 3 + 2 rows of the tests for that participant, with
+sensible response times and playback logs.
+
+The keyboard run on a desktop (the tests without the hearing check) does every kind of screen
+by keyboard only, not every trial: Test 1's intro, the practice trial and its feedback, the
+intro after the practice, four trials in a row by the number keys, a trial and the break after
+it, Test 2's intro and its three pairs, the exit questions; the focus ring's contrast and
+reduced motion are checked. The trials in between are answered through the participant API
+and the page reloaded (the runner resumes at the first unanswered trial). Its export holds the
+48 + 3 + 2 rows too, and the keyboard's rows the answers of the keys pressed.
 """
 
 from __future__ import annotations
@@ -16,7 +24,7 @@ import pytest
 import sqlalchemy as sa
 from playwright.sync_api import Page
 
-from tests.e2e.conftest import LiveServer, screenshot
+from tests.e2e.conftest import LiveServer, answer_through_api, screenshot
 
 pytestmark = pytest.mark.e2e
 
@@ -129,14 +137,19 @@ def one_row(page: Page, selector: str) -> bool:
     )
 
 
-def step(
-    page: Page, *, keyboard: bool, shots: set[str], hearing: dict[str, str] | None = None
-) -> str:
-    """Do whatever the page asks next (begin a block, answer a trial); return the phase."""
+def wait_ready(page: Page) -> None:
+    """Wait until the page shows a screen that asks for something (or the end)."""
     page.wait_for_function(
         "['intro', 'trial', 'questions', 'complete', 'finishing', 'break', 'feedback']"
         ".includes(document.body.dataset.phase)"
     )
+
+
+def step(
+    page: Page, *, keyboard: bool, shots: set[str], hearing: dict[str, str] | None = None
+) -> str:
+    """Do whatever the page asks next (begin a block, answer a trial); return the phase."""
+    wait_ready(page)
     current = phase(page)
     seq = page.get_attribute("body", "data-seq") or ""
     if current == "intro":
@@ -357,10 +370,43 @@ CONTRAST = """(selector) => {
 }"""
 
 
+def press_keys_until(page: Page, *, seq: int) -> list[str]:
+    """Do every screen by keyboard until the trial numbered ``seq`` shows; return the phases
+    done on the way."""
+    done: list[str] = []
+    while True:
+        wait_ready(page)
+        if phase(page) == "trial" and page.get_attribute("body", "data-seq") == str(seq):
+            return done
+        done.append(phase(page))
+        step(page, keyboard=True, shots=set(KEYBOARD_SHOTS))
+
+
+def wait_saved(page: Page) -> None:
+    """Wait until the browser's outbox has delivered every answer given."""
+    page.wait_for_function("document.getElementById('save-status').dataset.pending === '0'")
+
+
+def resume_by_keyboard(page: Page) -> None:
+    """Reload the page and start again by keyboard (the runner resumes where the server is)."""
+    page.reload()
+    page.wait_for_selector("#start")
+    assert "Välkommen tillbaka" in page.inner_text("main")
+    press_start(page, keyboard=True)
+
+
+# The keyboard run takes no screenshots (the phone run does).
+KEYBOARD_SHOTS = {"intro", "forced_choice", "pairwise", "questions", "break", "feedback"}
+LABELS = ["angry", "neutral", "happy", "sad"]  # Test 1's buttons, in their fixed order
+# Test 1's trial n (position n - 1) is item n of the plan: the practice trial is item 0.
+LAST_IDENTIFICATION, FIRST_PAIR = 48, 49
+
+
 def test_keyboard_only(sqlite_live_server: LiveServer, page: Page, tmp_path: Path):
     # Input handling is the browser's business: one backend is enough for this run.
     live_server = sqlite_live_server
-    url = f"{live_server.url}/p/{live_server.tokens[1]}"
+    token = live_server.tokens[1]
+    url = f"{live_server.url}/p/{token}"
     page.emulate_media(reduced_motion="reduce")
     consent_and_demographics(page, url, keyboard=True, shots=False)
     # The keyboard focus ring stands out from the card at least 3:1 (WCAG 2.2, 2.4.13).
@@ -371,16 +417,36 @@ def test_keyboard_only(sqlite_live_server: LiveServer, page: Page, tmp_path: Pat
     )
     assert duration == "0s"
     press_start(page, keyboard=True)
-    shots = {"intro", "forced_choice", "pairwise", "questions", "break", "feedback"}
-    run_to_end(page, keyboard=True, shots=shots)
+
+    # Test 1's intro, the practice trial and its feedback, the intro after the practice, then
+    # four trials in a row: key n (seq % 4 + 1) on trial seq chooses the n-th answer.
+    phases = press_keys_until(page, seq=5)
+    assert phases == ["intro", "trial", "feedback", "intro"] + ["trial"] * 4
+    keyed = list(range(1, 5))
+    # Trials 5 to 15 through the API; after a reload trial 16 by keyboard, then the break.
+    wait_saved(page)
+    answer_through_api(live_server, token, 15 - 4)
+    resume_by_keyboard(page)
+    assert press_keys_until(page, seq=17) == ["trial", "break"]
+    keyed.append(16)
+    # The rest of Test 1 through the API; Test 2's intro, its three pairs and the exit
+    # questions by keyboard.
+    wait_saved(page)
+    answer_through_api(live_server, token, LAST_IDENTIFICATION - 16)
+    resume_by_keyboard(page)
+    assert press_keys_until(page, seq=FIRST_PAIR) == ["intro"]
+    run_to_end(page, keyboard=True, shots=set(KEYBOARD_SHOTS))
+
     rows = export_rows(live_server, tmp_path / "export")
     check_participant_rows(rows, "P0002")
     mine = [r for r in rows if r["participant"] == "P0002"]
     assert [r["response"] for r in mine if r["trial"] == "would_use"] == ["yes"]
-    # Key n chose the n-th button: the responses follow the keys pressed.
-    ident = sorted(
-        (r for r in mine if r["block"] == "identification"), key=lambda r: int(r["position"])
-    )
-    labels = ["angry", "neutral", "happy", "sad"]
-    assert {r["response"] for r in ident} <= set(labels)
-    assert len({r["response"] for r in ident}) == 4
+    assert [r["response"] for r in mine if r["trial"] == "comments"] == ["Läraren var tydlig."]
+    # Key n chose the n-th button: the responses follow the keys pressed, all four labels.
+    ident = {int(r["position"]) + 1: r["response"] for r in mine if r["block"] == "identification"}
+    assert [ident[seq] for seq in keyed] == [LABELS[seq % N_CHOICES] for seq in keyed]
+    assert {ident[seq] for seq in keyed} == set(LABELS)
+    # Key 1 chose the clip played first, key 2 the other one.
+    pairs = [r for r in mine if r["block"] == "preference"]
+    for seq, r in enumerate(sorted(pairs, key=lambda r: int(r["position"])), start=FIRST_PAIR):
+        assert (r["chosen"] == r["first"]) == (seq % 2 == 0), r
