@@ -3,16 +3,18 @@
 An experimenter logs in, creates a study from the tutor definition, uploads its media (progress
 shown per file), previews a trial (the video really plays) and so pilots one trial, opens
 recruitment, makes 3 links; a participant completes the study through the open one with
-Prolific ids while the monitor and the live confusion matrix update without a reload; the
-export leaves the pilot out and carries the Prolific ids; the participant's data are deleted
-and the export no longer has them. Then every console page is photographed, desktop and
-390 px wide, for people to look at.
+Prolific ids (the practice and two trials in the browser, the rest through the participant API,
+then the reloaded runner ends the session) while the monitor and the live confusion matrix
+update without a reload; the export leaves the pilot out and carries the Prolific ids; the
+participant's data are deleted and the export no longer has them. Then every console page is
+photographed, desktop and 390 px wide, for people to look at.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import re
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -21,11 +23,16 @@ from typing import Any
 import pytest
 from playwright.sync_api import Browser, Page
 
-from tests.e2e.conftest import LiveServer, screenshot, serve_study
-from tests.e2e.test_tutor_study import consent_and_demographics, press_start, run_to_end
+from tests.e2e.conftest import LiveServer, answer_through_api, screenshot, serve_study
+from tests.e2e.test_tutor_study import (
+    consent_and_demographics,
+    press_start,
+    step,
+    wait_saved,
+)
 
 pytestmark = pytest.mark.e2e
-NO_SHOTS = {"intro", "forced_choice", "pairwise", "questions"}
+NO_SHOTS = {"intro", "feedback", "break", "forced_choice", "pairwise", "questions"}
 PROLIFIC = "PROLIFIC_PID=5f00aa11&STUDY_ID=study77&SESSION_ID=sess99"
 
 
@@ -121,14 +128,28 @@ def test_experimenter_runs_a_study_in_the_console(
     page.click("nav.tabs >> text=Monitor")
     page.wait_for_function("document.querySelector('[data-count=completed]').textContent === '0'")
     page.evaluate("window.__notReloaded = true")
+    # Without the page's content security policy, as the `page` fixture: the runner's waits
+    # (wait_for_function) evaluate strings.
     participant = browser.new_context(
-        viewport={"width": 1000, "height": 820}, locale="sv-SE"
+        viewport={"width": 1000, "height": 820}, locale="sv-SE", bypass_csp=True
     ).new_page()
     participant.set_default_timeout(20_000)
     consent_and_demographics(participant, f"{open_link}?{PROLIFIC}", keyboard=False, shots=False)
     press_start(participant, keyboard=False)
+    token = re.search(r"/p/([^/?#]+)", participant.url)
+    assert token is not None, participant.url
+    # The practice trial and two test trials in the browser; the monitor counts the
+    # participant as started meanwhile.
+    while participant.get_attribute("body", "data-seq") != "3":
+        step(participant, keyboard=False, shots=set(NO_SHOTS))
     page.wait_for_function("document.querySelector('[data-count=started]').textContent === '1'")
-    run_to_end(participant, keyboard=False, shots=set(NO_SHOTS))
+    # The rest through the API (the whole study runs in a browser once, in
+    # test_tutor_study.py); the reloaded runner then ends the session as the browser would.
+    wait_saved(participant)
+    # 54 items (the practice, 48 + 3 trials, 2 questions), 3 answered in the browser.
+    answer_through_api(console_server, token.group(1), 54 - 3)
+    participant.reload()
+    participant.wait_for_selector("#complete", timeout=30_000)
     participant.context.close()
     page.wait_for_function(
         "document.querySelector('[data-count=completed]').textContent === '1'", timeout=15_000
