@@ -266,7 +266,8 @@ def retention_command(days: int | None, delete: bool, dry_run: bool) -> None:
 @click.option(
     "--workers",
     type=click.IntRange(1, 64),
-    help="Worker processes (gunicorn when more than 1). Default: 1 on SQLite, cores + 1 on "
+    help="Worker processes (gunicorn; waitress, one process, where gunicorn cannot run). "
+    "Default: 1 on SQLite, cores + 1 on "
     "PostgreSQL.",
 )
 @click.option(
@@ -286,12 +287,10 @@ def retention_command(days: int | None, delete: bool, dry_run: bool) -> None:
 @with_appcontext
 def serve(host: str, port: int, workers: int | None, threads: int, connection_limit: int) -> None:
     """Serve avlab with a production WSGI server (gunicorn gthread workers, or waitress)."""
-    app = current_app._get_current_object()  # type: ignore[attr-defined]
-    url = app.config["SQLALCHEMY_DATABASE_URI"]
+    url = current_app.config["SQLALCHEMY_DATABASE_URI"]
     options = ServeOptions(host, port, workers or default_workers(url), threads, connection_limit)
-    # Workers build their own app (and database pool) after the fork.
-    factory = (lambda: app) if options.workers == 1 else create_app
-    run_server(factory, options, log=click.echo)
+    # Each worker builds its own app (and database pool) after the fork.
+    run_server(create_app, options, log=click.echo)
 
 
 def serve_app(app: Flask, host: str, port: int, threads: int = DEFAULT_THREADS) -> None:

@@ -58,22 +58,28 @@ def gunicorn_available() -> bool:
 def serve(
     factory: Callable[[], Flask], options: ServeOptions, *, log: Callable[[str], None]
 ) -> None:
-    """Serve the app made by ``factory`` until interrupted (gunicorn, or waitress with 1 worker)."""
-    if options.workers > 1:
-        if not gunicorn_available():
-            raise RuntimeError("several workers need gunicorn (not available on this system)")
+    """Serve the app made by ``factory`` until interrupted: gunicorn wherever it runs.
+
+    One worker too is a gunicorn worker: waitress's event loop slows down as busy connections
+    pile up (bench/bench_load.py, 256 clients on SQLite: 92 answers/s and 11 ms of CPU per
+    answer with waitress, 390 answers/s and 2.6 ms with one gunicorn gthread worker). Waitress
+    serves where gunicorn cannot run (it needs fork, so not on Windows), with one process.
+    """
+    if gunicorn_available():
         log(
             f"avlab serving on http://{options.host}:{options.port}/ with gunicorn: "
-            f"{options.workers} workers x {options.threads} threads, "
+            f"{options.workers} worker(s) x {options.threads} threads, "
             f"{options.connection_limit} connections each (Ctrl+C stops)"
         )
         _gunicorn(factory, options)
-    else:
-        log(
-            f"avlab serving on http://{options.host}:{options.port}/ with waitress: "
-            f"{options.threads} threads, {options.connection_limit} connections (Ctrl+C stops)"
-        )
-        serve_waitress(factory(), options)
+        return
+    if options.workers > 1:
+        raise RuntimeError("several workers need gunicorn (not available on this system)")
+    log(
+        f"avlab serving on http://{options.host}:{options.port}/ with waitress: "
+        f"{options.threads} threads, {options.connection_limit} connections (Ctrl+C stops)"
+    )
+    serve_waitress(factory(), options)
 
 
 def serve_waitress(app: Flask, options: ServeOptions) -> None:
