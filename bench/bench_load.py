@@ -127,14 +127,15 @@ def serving(study: Study, folder: Path, workers: int) -> Iterator[Served]:
     nginx = None
     try:
         _wait(f"http://127.0.0.1:{port}/healthz", proc)
-        groups = {"avlab": {proc.pid}, "load generator": {os.getpid()}}
-        if workers == 1:
-            yield Served(f"http://127.0.0.1:{port}", groups)
-        else:
+        # The servers are this process's children, so they are named before it (bench.cpu).
+        groups = {"avlab": {proc.pid}}
+        url = f"http://127.0.0.1:{port}"
+        if workers > 1:
             nginx = start_nginx(port, folder / f"nginx-{workers}", study.media)
-            yield Served(
-                f"https://127.0.0.1:{nginx.tls_port}", {**groups, "nginx": {nginx.proc.pid}}
-            )
+            groups["nginx"] = {nginx.proc.pid}
+            url = f"https://127.0.0.1:{nginx.tls_port}"
+        groups["load generator"] = {os.getpid()}
+        yield Served(url, groups)
     finally:
         if nginx is not None:
             nginx.stop()
