@@ -29,14 +29,14 @@ serve: $(BIN)/.installed ## Serve the instance database with waitress on :5000
 
 test: $(BIN)/.installed ## The whole suite: SQLite and PostgreSQL, Chromium end-to-end
 	scripts/test-services.sh
-	$(BIN)/pytest
+	$(BIN)/pytest -n auto
 
 test-fast: $(BIN)/.installed ## Everything but the browser tests, SQLite only
-	env -u TEST_DATABASE_URL $(BIN)/pytest -m "not e2e"
+	env -u TEST_DATABASE_URL $(BIN)/pytest -n auto -m "not e2e"
 
 e2e: $(BIN)/.installed ## Only the browser tests
 	scripts/test-services.sh
-	$(BIN)/pytest -m e2e
+	$(BIN)/pytest -n auto -m e2e
 
 lint: $(BIN)/.installed ## ruff check and format check
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .
