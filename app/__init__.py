@@ -145,6 +145,9 @@ def register_extensions(app: Flask) -> None:
 
     register_sqlite_pragmas()
     register_idle_ping()
+    from app.cookie_session import CookieSessionOutsideApi
+
+    app.session_interface = CookieSessionOutsideApi()
     db.init_app(app)
     migrate.init_app(app, db, directory=str(MIGRATIONS), render_as_batch=True)
     csrf.init_app(app)

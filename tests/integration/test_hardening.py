@@ -315,6 +315,25 @@ def test_participant_counters_follow_the_answers(tutor, participants):
     assert progress(db.session, participant) == (3, 54)
 
 
+def test_the_api_gets_no_cookie_session_and_pages_keep_theirs(app, owner, console):
+    # The API is authenticated by its header token only: it neither reads nor writes the
+    # cookie (and so does not pay for verifying it), while console pages keep their login.
+    client = console()
+    _login(client)
+    interface = app.session_interface
+    cookie = {"HTTP_COOKIE": f"session={client.get_cookie('session').value}"}
+    with app.test_request_context("/api/answers", method="POST", environ_base=cookie):
+        from flask import request
+
+        assert interface.is_null_session(interface.open_session(app, request))
+    with app.test_request_context("/console/", environ_base=cookie):
+        from flask import request
+
+        opened = interface.open_session(app, request)
+        assert not interface.is_null_session(opened) and opened.get("_user_id") == str(owner.id)
+    assert client.get("/console/").status_code == 200
+
+
 def test_a_short_secret_key_is_warned_about_at_start(caplog, tmp_path):
     from app import create_app
 
