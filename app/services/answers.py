@@ -17,6 +17,7 @@ from app.integrity import CHAINED_FIELDS, link
 from app.models import Answer, ClientEvent, Experiment, Participant, Presentation, utcnow
 from app.services.definitions import definition_by_hash
 from app.services.hearing import settle_attempt
+from app.services.participants import MAX_TOKEN_LENGTH
 from avlab_core.definition import Definition
 from avlab_core.export_contract import EVENT_KINDS
 from avlab_core.kinds import AnswerInvalid, Context, kind_of
@@ -26,8 +27,9 @@ from avlab_core.kinds import AnswerInvalid, Context, kind_of
 # the tables, run on the session's connection: an answer needs no ORM object, and loading
 # one (with its experiment's definition text) was most of the cost of a request.
 PARTICIPANT = Participant.__table__
-PRESENTATION_TABLE = Presentation.__table__
+PRESENTATION = Presentation.__table__
 ANSWER = Answer.__table__
+EXPERIMENT = Experiment.__table__
 # What an answer needs, in one statement: the session's counters and state, the hash of its
 # experiment's definition, and the one presentation that may be answered next.
 STATE = (
@@ -37,28 +39,28 @@ STATE = (
         PARTICIPANT.c.answered,
         PARTICIPANT.c["items"],
         PARTICIPANT.c.answer_chain,
-        Experiment.__table__.c.definition_sha256,
-        PRESENTATION_TABLE.c.id.label("presentation_id"),
-        PRESENTATION_TABLE.c.block,
-        PRESENTATION_TABLE.c.trial,
-        PRESENTATION_TABLE.c.kind,
-        PRESENTATION_TABLE.c.first,
+        EXPERIMENT.c.definition_sha256,
+        PRESENTATION.c.id.label("presentation_id"),
+        PRESENTATION.c.block,
+        PRESENTATION.c.trial,
+        PRESENTATION.c.kind,
+        PRESENTATION.c.first,
     )
-    .join(Experiment.__table__, Experiment.__table__.c.id == PARTICIPANT.c.experiment_id)
+    .join(EXPERIMENT, EXPERIMENT.c.id == PARTICIPANT.c.experiment_id)
     .outerjoin(
-        PRESENTATION_TABLE,
-        (PRESENTATION_TABLE.c.participant_id == PARTICIPANT.c.id)
-        & (PRESENTATION_TABLE.c.seq == PARTICIPANT.c.answered),
+        PRESENTATION,
+        (PRESENTATION.c.participant_id == PARTICIPANT.c.id)
+        & (PRESENTATION.c.seq == PARTICIPANT.c.answered),
     )
     .where(PARTICIPANT.c.token == sa.bindparam("token"))
 )
-DEFINITION_TEXT = sa.select(Experiment.__table__.c.definition_yaml).where(
-    Experiment.__table__.c.definition_sha256 == sa.bindparam("sha")
+DEFINITION_TEXT = sa.select(EXPERIMENT.c.definition_yaml).where(
+    EXPERIMENT.c.definition_sha256 == sa.bindparam("sha")
 )
 INSERT_ANSWER = sa.insert(ANSWER).returning(ANSWER.c.id)
 BY_KEY = (
-    sa.select(ANSWER.c.id, PRESENTATION_TABLE.c.seq, PRESENTATION_TABLE.c.participant_id)
-    .join(PRESENTATION_TABLE, PRESENTATION_TABLE.c.id == ANSWER.c.presentation_id)
+    sa.select(ANSWER.c.id, PRESENTATION.c.seq, PRESENTATION.c.participant_id)
+    .join(PRESENTATION, PRESENTATION.c.id == ANSWER.c.presentation_id)
     .where(ANSWER.c.idempotency_key == sa.bindparam("key"))
 )
 # The conditional UPDATE that gives this request its trial: it matches only while nobody else
@@ -77,7 +79,6 @@ MOVE_AND_COMPLETE = MOVE.values(
     status="completed", completed_at=sa.bindparam("now", type_=PARTICIPANT.c.completed_at.type)
 )
 KEY_PATTERN = re.compile(r"^[A-Za-z0-9_-]{8,64}$")
-MAX_TOKEN_LENGTH = 64
 MAX_RT_MS = 24 * 3600 * 1000
 EARLIEST_TIME = datetime(2000, 1, 1, tzinfo=UTC)
 LATEST_TIME = datetime(2100, 1, 1, tzinfo=UTC)

@@ -25,6 +25,7 @@ BY_TOKEN = (
     .options(sa.orm.joinedload(Participant.experiment))
 )
 TOKEN_BYTES = 24  # 192 bits from the OS's CSPRNG: guessing a link is hopeless
+MAX_TOKEN_LENGTH = 64  # longer is no token of ours: refused before any query
 T = TypeVar("T")
 
 
@@ -156,7 +157,7 @@ def join(
 
 def by_token(session: Session, token: str) -> Participant | None:
     """Return the participant whose personal token this is, or None."""
-    if not token or len(token) > 64:
+    if not token or len(token) > MAX_TOKEN_LENGTH:
         return None
     return session.scalar(BY_TOKEN, {"token": token})
 
