@@ -145,6 +145,23 @@ class Meter:
         self.statements: dict[str, Counter[str]] = defaultdict(Counter)
         self.behaviour = Behaviour()
         event.listen(engine, "before_cursor_execute", self._statement)
+        self._count_driver_statements()
+
+    def _count_driver_statements(self) -> None:
+        """Count the statements the answer path runs on the DBAPI cursor too (engine events
+        do not see them: app.driver_statements)."""
+        from app.driver_statements import DriverStatement
+
+        # Each meter wraps the original, so that the newest one counts (and nothing twice).
+        execute = getattr(DriverStatement, "uncounted_execute", DriverStatement.execute)
+        DriverStatement.uncounted_execute = execute  # type: ignore[attr-defined]
+        meter = self
+
+        def counted(statement: DriverStatement, connection: Any, params: Any) -> Any:
+            meter._statement(connection, None, statement.sql(connection.dialect))
+            return execute(statement, connection, params)
+
+        DriverStatement.execute = counted  # type: ignore[method-assign]
 
     def _statement(self, conn: Any, cursor: Any, statement: str, *args: Any) -> None:
         if self.kind:

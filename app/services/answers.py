@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections import namedtuple
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from typing import Any
@@ -12,6 +13,7 @@ import sqlalchemy as sa
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from app.driver_statements import DriverStatement
 from app.integrity import CHAINED_FIELDS, link
 from app.keys import keyring
 from app.models import Answer, ClientEvent, Experiment, Participant, Presentation, utcnow
@@ -35,7 +37,8 @@ from avlab_core.playback import ClipInvalid, bounded_clips, checked_clips
 # The answer path's statements, built once at import (building them is a good part of the
 # cost of a request otherwise); values come as bound parameters. They are Core statements on
 # the tables, run on the session's connection: an answer needs no ORM object, and loading
-# one (with its experiment's definition text) was most of the cost of a request.
+# one (with its experiment's definition text) was most of the cost of a request. The hot ones
+# (the state, the move and the insert) run on the DBAPI cursor (``app.driver_statements``).
 PARTICIPANT = Participant.__table__
 PRESENTATION = Presentation.__table__
 ANSWER = Answer.__table__
@@ -73,7 +76,8 @@ STATE = (
     )
     .where(PARTICIPANT.c.token == sa.bindparam("token"))
 )
-INSERT_ANSWER = sa.insert(ANSWER).returning(ANSWER.c.id)
+STATE_ON_CURSOR = DriverStatement(STATE)
+StateRow = namedtuple("StateRow", STATE.selected_columns.keys())  # noqa: PYI024
 BY_KEY = (
     sa.select(ANSWER.c.id, PRESENTATION.c.seq, PRESENTATION.c.participant_id)
     .join(PRESENTATION, PRESENTATION.c.id == ANSWER.c.presentation_id)
@@ -113,8 +117,22 @@ def _move_then_insert(move: sa.Update) -> sa.Insert:
     return sa.insert(ANSWER).from_select(list(ANSWER_VALUES), row).returning(ANSWER.c.id)
 
 
-MOVE_THEN_INSERT = _move_then_insert(MOVE)
-MOVE_AND_COMPLETE_THEN_INSERT = _move_then_insert(MOVE_AND_COMPLETE)
+# PostgreSQL: the MOVE and the INSERT in one statement; SQLite: the MOVE (returning the row it
+# moved, so that a lost race returns none) and then the INSERT.
+MOVE_THEN_INSERT = {
+    False: DriverStatement(_move_then_insert(MOVE)),
+    True: DriverStatement(_move_then_insert(MOVE_AND_COMPLETE)),
+}
+MOVE_ONLY = {
+    False: DriverStatement(MOVE.returning(PARTICIPANT.c.id)),
+    True: DriverStatement(MOVE_AND_COMPLETE.returning(PARTICIPANT.c.id)),
+}
+# Every column but the id, named: compiled on its own, an INSERT would bind the id too.
+INSERT_ON_CURSOR = DriverStatement(
+    sa.insert(ANSWER)
+    .values({name: sa.bindparam(name, type_=ANSWER.c[name].type) for name in ANSWER_VALUES})
+    .returning(ANSWER.c.id)
+)
 KEY_PATTERN = re.compile(r"^[A-Za-z0-9_-]{8,64}$")
 MAX_RT_MS = 24 * 3600 * 1000
 # The browser measures paused_ms on its monotonic clock and the trial's span on its wall
@@ -176,9 +194,10 @@ def answer_state(session: Session, token: str) -> AnswerState | None:
     """Return the state of the session with this personal token, or None for no such session."""
     if not token or len(token) > MAX_TOKEN_LENGTH:
         return None
-    row = session.connection().execute(STATE, {"token": token}).one_or_none()
-    if row is None:
+    rows = STATE_ON_CURSOR.execute(session.connection(), {"token": token})
+    if not rows:
         return None
+    row = StateRow(*rows[0])
     trial = (
         None
         if row.presentation_id is None
@@ -390,12 +409,12 @@ def _move_and_insert(
     nothing (another request took the trial first). Raises IntegrityError for a key or trial
     stored meanwhile."""
     if connection.dialect.name == "postgresql":
-        statement = MOVE_AND_COMPLETE_THEN_INSERT if completed else MOVE_THEN_INSERT
         params = move | {f"answer_{name}": values[name] for name in ANSWER_VALUES}
-        return connection.execute(statement, params).scalar_one_or_none()
-    if connection.execute(MOVE_AND_COMPLETE if completed else MOVE, move).rowcount != 1:
+        inserted = MOVE_THEN_INSERT[completed].execute(connection, params)
+        return inserted[0][0] if inserted else None
+    if not MOVE_ONLY[completed].execute(connection, move):
         return None
-    return connection.execute(INSERT_ANSWER, values).scalar_one()
+    return INSERT_ON_CURSOR.execute(connection, values)[0][0]
 
 
 def _after_race(session: Session, state: AnswerState, key: str, seq: int) -> Recorded:

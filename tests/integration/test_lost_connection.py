@@ -19,7 +19,13 @@ import sqlalchemy as sa
 from flask import Flask
 
 from app.extensions import db
-from tests.conftest import ParticipantActions, database_url_for, import_study, make_app
+from tests.conftest import (
+    ParticipantActions,
+    database_url_for,
+    import_study,
+    make_app,
+    valid_response,
+)
 
 pytestmark = pytest.mark.pg
 
@@ -113,3 +119,36 @@ def test_a_connection_lost_mid_request_answers_503_and_the_next_request_works(
     assert response.get_json()["error"] == "unavailable"
     assert response.headers["Retry-After"] == "5"
     assert _in_own_context(get_session).status_code == 200
+
+
+def test_an_answer_whose_connection_was_lost_is_refused_503_and_stored_once_when_resent(
+    started_on_pg: tuple[Flask, str],
+):
+    # The answer path runs its statements on the DBAPI cursor (app.driver_statements): a
+    # dropped connection there must come out as the 503 that tells the outbox to resend.
+    app, token = started_on_pg
+    client = app.test_client()
+    actions = ParticipantActions(client)
+    doc = _in_own_context(lambda: actions.session(token))
+    item = next(i for i in doc["items"] if not i["answered"])
+
+    def kill_first() -> None:
+        _kill_request_connection(None)
+
+    def send() -> Any:
+        return actions.answer(token, item["seq"], valid_response(doc, item), key="lost-0001-key")
+
+    app.before_request_funcs.setdefault(None, []).append(kill_first)
+    refused = _in_own_context(send)
+    app.before_request_funcs[None].remove(kill_first)
+    assert refused.status_code == 503, refused.get_json()
+    assert refused.headers["Retry-After"] == "5"
+    stored = _in_own_context(send)
+    assert stored.status_code == 201, stored.get_json()
+    again = _in_own_context(send)
+    assert again.status_code == 200 and again.get_json()["duplicate"] is True
+    with app.app_context():
+        keys = db.session.execute(
+            sa.text("SELECT count(*) FROM answer WHERE idempotency_key = 'lost-0001-key'")
+        ).scalar_one()
+    assert keys == 1
