@@ -207,7 +207,10 @@ def test_a_backup_taken_under_load_restores_and_verifies(
     made = avlab(workers.database_url, "backup", "--out", str(out))
     after = len(stored_keys(workers.database_url))
     assert made.returncode == 0, made.stderr
-    assert 0 < before < after < len(workers.tokens) * ITEMS, "the load ran through the backup"
+    # Started mid-run, with answers stored while it ran (on a loaded machine the crowd may
+    # finish before the command does: what matters is the writes during the snapshot).
+    assert 0 < before < len(workers.tokens) * ITEMS, "the backup started mid-run"
+    assert before < after, "answers were stored while the backup ran"
     check_run(workers, ledger, threads)
     if database_template["backend"] == "sqlite":
         restored_url = f"sqlite:///{tmp_path / 'restored.sqlite3'}"
