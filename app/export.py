@@ -59,7 +59,10 @@ def answer_columns(definition: Definition) -> list[str]:
 
 def participant_columns(definition: Definition) -> list[str]:
     """Return the header of participants.csv."""
-    return export_contract.participant_columns([q.id for q in definition.spec.demographics])
+    return export_contract.participant_columns(
+        [q.id for q in definition.spec.demographics],
+        viewing=definition.spec.requirements.viewing_distance is not None,
+    )
 
 
 def iso(value: datetime | None) -> str:
@@ -75,8 +78,12 @@ def _flag(value: bool | None) -> str:
     return "" if value is None else ("true" if value else "false")
 
 
+def _fixed(value: float | None, decimals: int) -> str:
+    return "" if value is None else f"{round(value, decimals):g}"
+
+
 def _number(value: float | None) -> str:
-    return "" if value is None else f"{round(value, 1):g}"
+    return _fixed(value, 1)
 
 
 def answer_rows(
@@ -335,8 +342,11 @@ def iter_participant_rows(
     versions = versions_of(session, experiment)
     definition = definition_of(experiment)
     questions = [q.id for q in definition.spec.demographics]
+    viewing = definition.spec.requirements.viewing_distance is not None
     for p in session.scalars(_started(experiment, kept)):
         answers = p.demographics or {}
+        # Three decimals of px per mm: 0.001 px/mm is 0.09 px across the card.
+        estimate = [_fixed(p.px_per_mm, 3), _fixed(p.viewing_distance_cm, 1)] if viewing else []
         yield [
             p.public_id,
             *(str(answers.get(q, "")) for q in questions),
@@ -351,6 +361,7 @@ def iter_participant_rows(
             _flag(p.pilot),
             str(version_at(versions, p.started_at, p.definition_sha256)),
             p.hearing_check or "",
+            *estimate,
             _flag(incomplete.is_abandoned(p, kept.abandoned_before)),
         ]
 

@@ -252,6 +252,10 @@ class Participant(db.Model):
     # The SHA-256 of the definition text the session started under: it is the one shown and
     # checked to the end, through resume, whatever version is newer (None before the start).
     definition_sha256: Mapped[str | None] = mapped_column(sa.String(64))
+    # The viewing-distance estimate (``requirements.viewing_distance``): CSS pixels per mm of
+    # the screen, and the eye's distance from it (None with method card, or not measured).
+    px_per_mm: Mapped[float | None] = mapped_column(sa.Double)
+    viewing_distance_cm: Mapped[float | None] = mapped_column(sa.Double)
 
     experiment: Mapped[Experiment] = relationship(back_populates="participants")
     presentations: Mapped[list[Presentation]] = relationship(

@@ -230,6 +230,16 @@ def runner_document(
         "hearing_check": participant.hearing_check,
         "started_at": participant.started_at.isoformat() if participant.started_at else None,
         "speed_probe": _speed_probe(definition, clips, media_url),
+        # The stored viewing-distance estimate (None until measured): a resumed session is
+        # not measured again, and the runner sizes stimuli from it.
+        "viewing": (
+            {
+                "px_per_mm": participant.px_per_mm,
+                "viewing_distance_cm": participant.viewing_distance_cm,
+            }
+            if participant.px_per_mm is not None
+            else None
+        ),
     }
 
 

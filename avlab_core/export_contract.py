@@ -101,8 +101,15 @@ EVENT_KINDS = (
     "requirements_not_met",  # detail.failed: which requirement the device did not meet
     "connection_speed",  # the download measured before the first trial (detail.mbps...)
 )
+# Events of events.csv the server writes itself (a browser may not post them): the measures
+# of the viewing-distance estimate (detail.card_width_px, blind_spot_px...), kept beside the
+# estimate it stored.
+SERVER_EVENT_KINDS = ("viewing_distance",)
 # events.csv: one row per client event, in the order they happened.
 EVENT_COLUMNS = ("participant", "at", "kind", "block", "trial", "detail")
+# participants.csv, in a study with ``requirements.viewing_distance``: the estimate, after
+# HEARING_COLUMNS (``viewing_distance_cm`` empty with method ``card``).
+VIEWING_COLUMNS = ("px_per_mm", "viewing_distance_cm")
 # playback.csv: one row per clip an answer's trial played (context clips, the target, each
 # pairwise side, each discrimination interval), by participant, then seq, then playing order
 # (``avlab_core.playback``); ``role`` says which clip of the trial it was.
@@ -161,13 +168,15 @@ def answer_columns(
     ]
 
 
-def participant_columns(demographic_ids: Sequence[str]) -> list[str]:
-    """Return the header of participants.csv for a study with these demographic questions."""
+def participant_columns(demographic_ids: Sequence[str], *, viewing: bool = False) -> list[str]:
+    """Return the header of participants.csv for a study with these demographic questions;
+    ``viewing``: the study asks for the viewing-distance estimate (VIEWING_COLUMNS)."""
     return [
         "participant",
         *demographic_ids,
         *PARTICIPANT_TAIL,
         *RECRUITMENT_COLUMNS,
         *HEARING_COLUMNS,
+        *(VIEWING_COLUMNS if viewing else ()),
         *INCOMPLETE_COLUMNS,
     ]

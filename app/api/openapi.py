@@ -103,6 +103,40 @@ def openapi_document() -> dict[str, Any]:
                     },
                 }
             },
+            "/api/viewing_distance": {
+                "post": {
+                    "operationId": "postViewingDistance",
+                    "security": token,
+                    "summary": "Store the viewing-distance estimate from the card's width and "
+                    "the blind-spot sweeps (CSS pixels); the server computes it and returns it.",
+                    "requestBody": {
+                        "required": True,
+                        "content": {
+                            "application/json": {
+                                "schema": {"$ref": "#/components/schemas/ViewingMeasures"}
+                            }
+                        },
+                    },
+                    "responses": {
+                        "201": {
+                            "description": "stored",
+                            "content": {
+                                "application/json": {
+                                    "schema": {
+                                        "type": "object",
+                                        "properties": {
+                                            "px_per_mm": {"type": "number"},
+                                            "viewing_distance_cm": {"type": ["number", "null"]},
+                                            "stored": {"type": "boolean"},
+                                        },
+                                    }
+                                }
+                            },
+                        },
+                        **_errors(400, 403, 404, 409, 410, 413, 422, 429, 503),
+                    },
+                }
+            },
             "/api/openapi.json": {
                 "get": {
                     "operationId": "getOpenApi",
@@ -121,6 +155,17 @@ def openapi_document() -> dict[str, Any]:
                 "participantToken": {"type": "apiKey", "in": "header", "name": "X-Avlab-Token"}
             },
             "schemas": {
+                "ViewingMeasures": {
+                    "type": "object",
+                    "required": ["card_width_px"],
+                    "properties": {
+                        "card_width_px": {"type": "number", "exclusiveMinimum": 0},
+                        "blind_spot_px": {
+                            "type": "array",
+                            "items": {"type": "number", "exclusiveMinimum": 0},
+                        },
+                    },
+                },
                 "Error": {
                     "type": "object",
                     "required": ["error", "message"],

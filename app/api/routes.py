@@ -124,6 +124,17 @@ def post_event() -> tuple[Response, int]:
     return jsonify(event_id=event.id, stored=True), 201
 
 
+@bp.post("/viewing_distance")
+@limiter.limit(_answer_limit, key_func=_token_key)
+def post_viewing_distance() -> tuple[Response, int]:
+    """Store the viewing-distance estimate from the browser's measures; return it."""
+    body = _json_body()
+    found = participant_svc.record_viewing_distance(db.session, _participant(), body)
+    return jsonify(
+        px_per_mm=found.px_per_mm, viewing_distance_cm=found.viewing_distance_cm, stored=True
+    ), 201
+
+
 @bp.get("/openapi.json")
 def openapi() -> Response:
     """Serve the OpenAPI document of this API."""

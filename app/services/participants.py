@@ -13,9 +13,17 @@ from sqlalchemy.orm import Session
 
 from app.i18n import translate
 from app.keys import seal
-from app.models import Experiment, Participant, Presentation, RecruitmentLink, utcnow
+from app.models import (
+    ClientEvent,
+    Experiment,
+    Participant,
+    Presentation,
+    RecruitmentLink,
+    utcnow,
+)
 from app.refusals import Conflict, Gone, Invalid
 from app.services.definitions import definition_for, definition_of
+from avlab_core import viewing_distance as viewing
 from avlab_core.design import build_plan, choose_list, new_seed
 from avlab_core.kinds import AnswerInvalid, kind_of_block, normalise_question_answer
 
@@ -409,3 +417,41 @@ def progress(session: Session, participant: Participant) -> tuple[int, int]:
     not queried.
     """
     return participant.answered, participant.items
+
+
+def record_viewing_distance(
+    session: Session, participant: Participant, body: Any
+) -> viewing.Estimate:
+    """Store the viewing-distance estimate of a started session from the browser's measures.
+
+    The estimate is computed here from the raw measures (``avlab_core.viewing_distance``);
+    they are kept as a ``viewing_distance`` event (events.csv). A later measure replaces the
+    stored estimate (a participant who reloads mid-measure measures again). Bad measures are
+    refused (422 ``invalid_measure``, naming the field) and nothing is stored.
+    """
+    check_open(participant)
+    if participant.status != "started":
+        raise Conflict("not_started", "the session has not started yet")
+    wanted = definition_for(participant).spec.requirements.viewing_distance
+    if wanted is None:
+        raise Invalid("invalid_measure", "this study asks for no viewing distance")
+    if not isinstance(body, dict):
+        raise Invalid("invalid_measure", "the body must be a JSON object")
+    try:
+        found = viewing.estimate(body, wanted.method, wanted.repetitions)
+    except viewing.MeasureInvalid as exc:
+        raise Invalid("invalid_measure", str(exc)) from None
+    participant.px_per_mm = found.px_per_mm
+    participant.viewing_distance_cm = found.viewing_distance_cm
+    participant.last_seen_at = utcnow()
+    detail = {
+        "method": wanted.method,
+        "card_width_px": body["card_width_px"],
+        "px_per_mm": round(found.px_per_mm, 3),
+    }
+    if found.viewing_distance_cm is not None:
+        detail["blind_spot_px"] = body["blind_spot_px"]
+        detail["viewing_distance_cm"] = round(found.viewing_distance_cm, 1)
+    session.add(ClientEvent(participant_id=participant.id, kind="viewing_distance", detail=detail))
+    session.commit()
+    return found

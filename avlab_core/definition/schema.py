@@ -21,6 +21,7 @@ from pydantic import (
 )
 
 from avlab_core.definition.errors import duplicates
+from avlab_core.viewing_distance import MAX_REPETITIONS
 
 SLUG_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,62}$"
 # Letters and digits of any script (\w is Unicode in both pydantic's Rust engine and re).
@@ -351,6 +352,20 @@ class Viewport(Model):
     height: Annotated[int, Field(ge=1)] = 1
 
 
+class ViewingDistance(Model):
+    """The viewing-distance estimate before the first trial (``avlab_core.viewing_distance``):
+    ``card`` measures the screen (pixels per mm), ``blind_spot`` then the distance."""
+
+    method: Literal["card", "blind_spot"] = "blind_spot"
+    repetitions: Annotated[int, Field(ge=1, le=MAX_REPETITIONS)] = 5  # blind-spot sweeps
+
+    @model_validator(mode="after")
+    def _repetitions_need_blind_spot(self) -> ViewingDistance:
+        if "repetitions" in self.model_fields_set and self.method != "blind_spot":
+            raise ValueError("repetitions are the blind-spot sweeps: they need method blind_spot")
+        return self
+
+
 class Requirements(Model):
     """What the participant's screen and device must offer (checked in the browser at start),
     and how long a session may last (checked on the server from its start)."""
@@ -367,6 +382,8 @@ class Requirements(Model):
     # them; below it the runner warns (the participant may go on) or refuses (try again).
     min_mbps: Annotated[float, Field(gt=0, le=1000)] | None = None
     slow_connection: Literal["warn", "refuse"] = "warn"
+    # Measured before the first trial when the study sizes or reports stimuli in visual angle.
+    viewing_distance: ViewingDistance | None = None
 
     @field_validator("time_limit_minutes", mode="before")
     @classmethod

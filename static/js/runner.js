@@ -12,6 +12,7 @@ import { pauses, watchVisibility } from "./pauses.js";
 import { enterFullscreen, touchOnly, unmet, watchFullscreen } from "./requirements.js";
 import { measure, shownMbps, verdict } from "./speed.js";
 import { minutesLeft, msLeft } from "./timelimit.js";
+import { CARD_WIDTH_MM, measureBlindSpot, measureCard } from "./viewing_distance.js";
 import { h, paragraphs } from "./kinds/common.js";
 
 // The module of each kind the session uses, loaded from ./kinds/<kind>.js (the kind's name in
@@ -453,6 +454,48 @@ async function checkSpeed() {
   }
 }
 
+/**
+ * Before the first trial of a study with `requirements.viewing_distance` (after the start
+ * button, so in the fullscreen the study runs in): the card, then the blind spot with method
+ * blind_spot. The server computes and stores the estimate from the measures; a measure it
+ * refuses (a card not resized, a press at the start) is taken again. Once per session.
+ */
+async function checkViewingDistance() {
+  const wanted = (doc.requirements || {}).viewing_distance;
+  if (!wanted || doc.viewing) return;
+  let problem = null;
+  for (;;) {
+    setPhase("viewing");
+    if (problem) {
+      await new Promise((resolve) => {
+        const again = h("button", { class: "primary", type: "button", id: "viewing-again" }, t("viewing.again"));
+        mount(h("div", { class: "intro", id: "viewing-problem", role: "alert" },
+          h("p", { class: "problem", text: t("viewing.refused", { message: problem }) }), again));
+        again.focus();
+        again.addEventListener("click", () => resolve(), { once: true });
+      });
+    }
+    const measures = { card_width_px: await measureCard({ t, mount }) };
+    if (wanted.method === "blind_spot") {
+      measures.blind_spot_px = await measureBlindSpot({ t, mount, touch: touchOnly(),
+        pxPerMm: measures.card_width_px / CARD_WIDTH_MM, repetitions: wanted.repetitions });
+    }
+    mount(h("div", { class: "intro", id: "viewing-saving" }, h("p", { text: t("viewing.saving") })));
+    let response;
+    try {
+      response = await api("/viewing_distance", { method: "POST", body: JSON.stringify(measures) });
+    } catch (err) {
+      problem = t("status.offline"); // no connection: measured again once it is back
+      continue;
+    }
+    const body = await response.json().catch(() => ({}));
+    if (response.ok) { doc.viewing = body; return; }
+    // The study was archived meanwhile: the page says so in the study's language.
+    if (body.error === "study_closed") { window.location.reload(); return; }
+    problem = body.message || `HTTP ${response.status}`;
+  }
+}
+
 async function checkRequirements() {
   let reported = false;
   for (;;) {
@@ -643,6 +686,7 @@ async function run() {
   if (!resumed) await checkSpeed();
   preloadFrom(index);
   await startScreen(resumed);
+  await checkViewingDistance();
   let previous = index > 0 ? doc.items[index - 1] : null;
   let firstShown = true;
   let retry = false;

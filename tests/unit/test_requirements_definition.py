@@ -89,3 +89,28 @@ def test_a_non_positive_or_absurd_speed_names_the_field(value: str, fragment: st
 def test_slow_connection_without_a_minimum_is_refused() -> None:
     issues = problems(_with("{slow_connection: refuse}"))
     assert any("slow_connection needs min_mbps" in i.message for i in issues), issues
+
+
+def test_a_viewing_distance_defaults_to_the_blind_spot_five_times() -> None:
+    spec = load_definition(_with("{viewing_distance: {}}")).spec
+    wanted = spec.requirements.viewing_distance
+    assert (wanted.method, wanted.repetitions) == ("blind_spot", 5)
+    assert load_definition(variant()).spec.requirements.viewing_distance is None
+
+
+@pytest.mark.parametrize(
+    ("value", "path", "fragment"),
+    [
+        ("{method: ruler}", "requirements.viewing_distance.method", "'card' or 'blind_spot'"),
+        ("{repetitions: 0}", "requirements.viewing_distance.repetitions", "greater than or"),
+        ("{repetitions: 11}", "requirements.viewing_distance.repetitions", "less than or equal"),
+        (
+            "{method: card, repetitions: 3}",
+            "requirements.viewing_distance",
+            "repetitions are the blind-spot sweeps: they need method blind_spot",
+        ),
+    ],
+)
+def test_a_wrong_viewing_distance_names_its_field(value: str, path: str, fragment: str) -> None:
+    text = _with(f"{{viewing_distance: {value}}}")
+    assert_issue(problems(text), path, line_of(text, "requirements:"), fragment)
