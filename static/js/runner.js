@@ -61,15 +61,19 @@ function api(path, options = {}) {
   });
 }
 
+// Set once the time-over page is up: an answer refused after the limit may arrive while the
+// runner is already on the next trial or the completion page, and nothing may replace it.
+let ended = false;
+
 function setPhase(phase, seq = "") {
-  if (otherTab) return;
+  if (otherTab || ended) return;
   document.body.dataset.phase = phase;
   document.body.dataset.seq = String(seq);
 }
 
 function mount(node) {
   // Once another tab has this session, this page shows only that message.
-  if (!otherTab) stage.replaceChildren(node);
+  if (!otherTab && !ended) stage.replaceChildren(node);
 }
 
 let wasOffline = false;
@@ -217,6 +221,7 @@ async function playSequence(clips, log, opts = {}) {
   // (the learner's) audio-only turns, listening, instead of leaving a black panel.
   const withHead = clips.some((c) => c.type === "head");
   for (const clip of clips) {
+    if (ended) return; // the time is over: nothing more plays
     let el = clip.type === "video" ? video : audio;
     let follow = null;
     screenEl.replaceChildren();
@@ -391,6 +396,7 @@ function timedOut() {
   document.getElementById("time-left")?.remove();
   saveStatus.hidden = true;
   endPage(doc.timed_out, { id: "timed-out", phase: "timed-out", heading: "timed_out.heading", text: "timed_out.text" });
+  ended = true;
 }
 
 /** Show the minutes left when the study asks; at zero, ask the server whether time is over. */
@@ -608,6 +614,7 @@ async function finish() {
     await outbox.flush();
     if (outbox.pending > 0) await new Promise((r) => setTimeout(r, 1000));
   }
+  if (ended) return; // the last answer came after the time limit: refused, not complete
   let completion = lastAck && lastAck.completion;
   if (!completion) {
     const fresh = await refreshFromServer();
@@ -691,6 +698,7 @@ async function run() {
   let firstShown = true;
   let retry = false;
   while (index < doc.items.length) {
+    if (ended) return;
     const item = doc.items[index];
     const block = blockOf(item.block);
     const newBlock = !previous || previous.block !== item.block;
