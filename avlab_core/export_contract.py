@@ -112,7 +112,8 @@ EVENT_COLUMNS = ("participant", "at", "kind", "block", "trial", "detail")
 VIEWING_COLUMNS = ("px_per_mm", "viewing_distance_cm")
 # playback.csv: one row per clip an answer's trial played (context clips, the target, each
 # pairwise side, each discrimination interval), by participant, then seq, then playing order
-# (``avlab_core.playback``); ``role`` says which clip of the trial it was.
+# (``avlab_core.playback``); ``role`` says which clip of the trial it was, ``play`` which
+# playing (1 the first, 2, 3... the replays the participant asked for).
 PLAYBACK_CLIP_COLUMNS = (
     "participant",
     "block",
@@ -120,6 +121,7 @@ PLAYBACK_CLIP_COLUMNS = (
     "seq",
     "clip",
     "role",
+    "play",
     "onset_lag_ms",
     "stalls",
     "stalled_ms",

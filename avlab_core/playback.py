@@ -7,7 +7,8 @@ flattens with ``clip_rows``, and both are unit-tested on plain dicts.
 An entry of ``playback.clips`` (the browser's ``newClipEntry``) is one clip a trial played,
 in the order it played: ``file`` (the media file's public name), ``role`` (``context``,
 ``target``, a pairwise side ``a``/``b``, a discrimination interval ``a``/``b``/``x``/``1``...),
-``onset_lag_ms``, ``stalls``, ``stalled_ms``, ``played_to_end`` and ``error``.
+``play`` (1 for the trial's first playing, 2, 3... for the replays the participant asked
+for), ``onset_lag_ms``, ``stalls``, ``stalled_ms``, ``played_to_end`` and ``error``.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ MAX_CLIPS = 100
 ROLE_PATTERN = re.compile(r"^[a-z0-9_]{1,16}$")
 MAX_TEXT = 256
 MAX_MS = 24 * 3600 * 1000
+MAX_PLAY = 1000  # a trial replayed more often is a broken client
 
 
 class ClipInvalid(ValueError):
@@ -57,12 +59,16 @@ def checked_clip(entry: Any, where: str) -> dict[str, Any]:
     stalls = entry.get("stalls", 0)
     if isinstance(stalls, bool) or not isinstance(stalls, int) or not 0 <= stalls <= 10**6:
         raise ClipInvalid(f"{where}.stalls must be a whole number from 0 to 1000000")
+    play = entry.get("play", 1)  # entries from runners before replays were logged: the first
+    if isinstance(play, bool) or not isinstance(play, int) or not 1 <= play <= MAX_PLAY:
+        raise ClipInvalid(f"{where}.play must be a whole number from 1 to {MAX_PLAY}")
     played = entry.get("played_to_end")
     if played is not None and not isinstance(played, bool):
         raise ClipInvalid(f"{where}.played_to_end must be true or false")
     return {
         "file": _text(entry, "file", where),
         "role": role,
+        "play": play,
         "onset_lag_ms": _ms(entry, "onset_lag_ms", where, low=-1e5),
         "stalls": stalls,
         "stalled_ms": _ms(entry, "stalled_ms", where, low=0),
@@ -72,10 +78,11 @@ def checked_clip(entry: Any, where: str) -> dict[str, Any]:
 
 
 def checked_clips(playback: Mapping[str, Any]) -> tuple[list[dict[str, Any]] | None, int]:
-    """Return the log's checked clip entries (None: the log has none) and their total stalls.
+    """Return the log's checked clip entries (None: the log has none) and the total stalls of
+    the trial's first playing (every clip of it; replays' stalls are in their own entries).
 
-    Every entry is checked, and the total counts every entry, before the list is bounded to
-    ``MAX_CLIPS`` by ``bounded_clips``.
+    Every entry is checked, and the total counts every first-playing entry, before the list
+    is bounded to ``MAX_CLIPS`` by ``bounded_clips``.
     """
     clips = playback.get("clips")
     if clips is None:
@@ -83,7 +90,7 @@ def checked_clips(playback: Mapping[str, Any]) -> tuple[list[dict[str, Any]] | N
     if not isinstance(clips, list):
         raise ClipInvalid("playback.clips must be a list")
     checked = [checked_clip(e, f"playback.clips[{i}]") for i, e in enumerate(clips)]
-    return checked, sum(c["stalls"] for c in checked)
+    return checked, sum(c["stalls"] for c in checked if c["play"] == 1)
 
 
 def bounded_clips(playback: dict[str, Any], clips: list[dict[str, Any]]) -> dict[str, Any]:
@@ -126,6 +133,7 @@ def clip_rows(
             "seq": str(seq),
             "clip": clip_ids.get(file, file),
             "role": entry.get("role") or "",
+            "play": str(entry.get("play") or 1),
             **{
                 field: _cell(entry.get(field))
                 for field in ("onset_lag_ms", "stalls", "stalled_ms", "played_to_end", "error")

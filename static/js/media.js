@@ -87,12 +87,20 @@ export function clipFile(url) {
   return path.slice(path.lastIndexOf("/") + 1);
 }
 
-/** A clip's entry of `log.clips`, before it plays. */
-export function newClipEntry(clip, role) {
+/** A clip's entry of `log.clips`, before it plays; `play` is 1 for the trial's first playing,
+ * 2, 3... for the replays the participant asked for. */
+export function newClipEntry(clip, role, play = 1) {
   return {
-    file: clipFile(clip.url), role, onset_lag_ms: null, stalls: 0, stalled_ms: 0,
+    file: clipFile(clip.url), role, play, onset_lag_ms: null, stalls: 0, stalled_ms: 0,
     played_to_end: false, error: null,
   };
+}
+
+/** The log a replay plays into: its clips' entries join the trial's `log.clips` (each play
+ * is in playback.csv), while the answer's own fields (onset, played to end, stalls) stay the
+ * first playing's. */
+export function replayLog(log) {
+  return { ...newPlaybackLog(), clips: log.clips };
 }
 
 /** Count a stall of one clip: in its entry and in the trial's total. */
@@ -120,13 +128,14 @@ function note(log, type, extra = {}) {
  * Play one clip on an element; resolve when it ended.
  * @param {HTMLMediaElement} el     the reused <video> or <audio> element
  * @param {object} clip              {type, url, track_url, target}
- * @param {object} opts              {cache, log, onBlocked: () => Promise<void>, head, role}
- *                                    (`role`: the clip's entry's role, default roleOf(clip))
+ * @param {object} opts              {cache, log, onBlocked: () => Promise<void>, head, role,
+ *                                    play} (`role`: the clip's entry's role, default
+ *                                    roleOf(clip); `play`: which playing, default 1)
  */
 export async function playClip(el, clip, opts) {
   const { cache, log, onBlocked } = opts;
   const isTarget = Boolean(clip.target);
-  const entry = newClipEntry(clip, opts.role || roleOf(clip));
+  const entry = newClipEntry(clip, opts.role || roleOf(clip), opts.play || 1);
   if (log.clips) log.clips.push(entry);
   let lastError = null;
   for (let attempt = 0; attempt < 3; attempt += 1) {

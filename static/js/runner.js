@@ -252,7 +252,7 @@ async function playSequence(clips, log, opts = {}) {
     // and its stalls count in the answer's (issue 19); a kind's `opts.role(clip)` names the
     // entries (a pairwise side, a discrimination interval), else "context" and "target".
     await playClip(el, clip, {
-      cache, log, head: follow, role: opts.role ? opts.role(clip) : roleOf(clip),
+      cache, log, head: follow, role: opts.role ? opts.role(clip) : roleOf(clip), play: opts.play,
       onBlocked: () => { events.report("autoplay_blocked", { url: clip.url }); return waitForGesture(t("media.autoplay")); },
       onRetry: (attempt, err) => events.report("media_retry", { attempt, url: clip.url, message: String(err) }),
     });

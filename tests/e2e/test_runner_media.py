@@ -42,6 +42,7 @@ blocks:
       - {id: talking_head, context: [learner], target: head}
       - {id: video_card, target: card}
     order: {shuffle: false}
+    answer: {replays: 1}
   - id: quick
     kind: forced_choice
     instructions: This one has a time limit.
@@ -205,6 +206,9 @@ def test_talking_head_clip_plays_in_sync_and_is_logged(
     page.wait_for_selector("button.choice:not([disabled])", timeout=20_000)
     page.keyboard.press("1")
     page.wait_for_selector("button.choice:not([disabled])", timeout=20_000)
+    # The video is replayed once before the answer: both plays are logged.
+    page.click("#replay")  # disabled at once, until the replay has played
+    page.wait_for_function("!document.getElementById('replay').disabled")
     page.keyboard.press("2")
     # The last block's trial is not answered: its time limit runs out.
     page.click("#begin")
@@ -228,10 +232,12 @@ def test_talking_head_clip_plays_in_sync_and_is_logged(
     ]
     assert float(first[0]["stalled_ms"]) >= 200
     assert all(r["played_to_end"] == "true" and r["onset_lag_ms"] for r in first)
-    assert [(r["trial"], r["role"]) for r in rows[2:]] == [
-        ("video_card", "target"),
-        ("timed", "target"),
+    assert [(r["trial"], r["role"], r["play"], r["played_to_end"]) for r in rows[2:]] == [
+        ("video_card", "target", "1", "true"),
+        ("video_card", "target", "2", "true"),  # the replay the participant asked for
+        ("timed", "target", "1", "true"),
     ]
+    assert all(r["play"] == "1" for r in first)
 
 
 def test_a_clip_that_cannot_load_is_retried_reported_and_shown(

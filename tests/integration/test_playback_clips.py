@@ -93,6 +93,23 @@ def test_every_clip_is_exported_and_its_stalls_counted(tutor, participants, tmp_
     ).items()
 
 
+def test_a_replayed_target_is_exported_once_per_play(tutor, participants, tmp_path):
+    token = participants.started(tutor)
+    item = participants.session(token)["items"][0]
+    playback = _log(item, [0] * len(item["clips"]))
+    replay = {**playback["clips"][-1], "play": 2, "stalls": 3, "played_to_end": False}
+    playback["clips"].append(replay)
+    reply = participants.answer(token, item["seq"], "sad", playback=playback, replays=1)
+    assert reply.status_code == 201, reply.get_json()
+    # The answer's stalls stay the first playing's; the replay's are in its own row.
+    assert db.session.scalar(sa.text("SELECT stalls FROM answer")) == 0
+    write_export(db.session, tutor, tmp_path / "out")
+    rows = _rows(tmp_path / "out" / "playback.csv")
+    targets = [(r["role"], r["play"], r["stalls"], r["played_to_end"]) for r in rows[-2:]]
+    assert targets == [("target", "1", "0", "true"), ("target", "2", "3", "false")]
+    assert rows[-1]["clip"] == rows[-2]["clip"]
+
+
 def test_a_malformed_clip_entry_is_refused_and_nothing_stored(tutor, participants):
     token = participants.started(tutor)
     item = participants.session(token)["items"][0]

@@ -42,6 +42,7 @@ def test_missing_fields_take_their_defaults():
     assert checked_clip({"role": "a"}, "x") == {
         "file": None,
         "role": "a",
+        "play": 1,
         "onset_lag_ms": None,
         "stalls": 0,
         "stalled_ms": None,
@@ -65,6 +66,9 @@ def test_missing_fields_take_their_defaults():
         ({**TARGET, "played_to_end": "yes"}, "playback.clips[1].played_to_end must be true"),
         ({**TARGET, "error": 3}, "playback.clips[1].error must be text"),
         ({**TARGET, "file": ["a"]}, "playback.clips[1].file must be text"),
+        ({**TARGET, "play": 0}, "playback.clips[1].play must be a whole number from 1"),
+        ({**TARGET, "play": 2.0}, "playback.clips[1].play must be a whole number from 1"),
+        ({**TARGET, "play": 1001}, "playback.clips[1].play must be a whole number from 1"),
     ],
 )
 def test_a_malformed_entry_is_refused_naming_its_field(entry, message):
@@ -100,6 +104,7 @@ def test_rows_are_one_per_clip_in_playing_order():
         "seq": "7",
         "clip": "ba",
         "role": "context",
+        "play": "1",
         "onset_lag_ms": "20",
         "stalls": "6",
         "stalled_ms": "1500",
@@ -109,6 +114,17 @@ def test_rows_are_one_per_clip_in_playing_order():
     assert rows[1]["clip"] == "da"
     # A file the study does not know (a participant's own recording) is named as the file.
     assert (rows[2]["clip"], rows[2]["error"]) == ("own.webm", "boom")
+
+
+def test_replays_are_rows_of_their_own_and_out_of_the_answers_stalls():
+    replayed = {**TARGET, "play": 2, "stalls": 4, "played_to_end": False}
+    clips, stalls = checked_clips({"clips": [CONTEXT, TARGET, replayed]})
+    assert stalls == 7  # the first playing's (6 + 1): what an answer's stalls has meant
+    rows = list(clip_rows("P0001", "main", "t3", 7, {"clips": clips}, {"t1.webm": "da"}))
+    assert [(r["clip"], r["role"], r["play"], r["stalls"]) for r in rows[1:]] == [
+        ("da", "target", "1", "1"),
+        ("da", "target", "2", "4"),
+    ]
 
 
 def test_an_answer_without_clips_has_no_rows():

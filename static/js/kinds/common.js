@@ -1,5 +1,6 @@
 // Pieces shared by the trial kinds: elements, the answer clock, keyboard choice.
 
+import { replayLog } from "../media.js";
 import { pauses } from "../pauses.js";
 
 /** Create an element with attributes and children. */
@@ -152,7 +153,8 @@ export async function playAndAnswer(ctx, { tools, answer, allow, disable }) {
     replays += 1;
     tools.replay.disabled = true;
     updateReplay();
-    try { await ctx.play([item.clips[item.clips.length - 1]], ctx.newLog()); } catch (err) { /* reported */ }
+    // Logged as play 2, 3... of the target (playback.csv), beside the first playing.
+    try { await ctx.play([item.clips[item.clips.length - 1]], replayLog(log), { play: replays + 1 }); } catch (err) { /* reported */ }
     tools.replay.disabled = false;
   });
   // The two things said during playback (the trial area is not live): it plays, then

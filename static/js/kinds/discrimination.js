@@ -5,6 +5,7 @@
 // Records: response ("A"/"B", "same"/"different" or the interval "1".."3"), rt_ms, replays
 // (the whole sequence played again), timed_out, and the last interval's playback log.
 
+import { replayLog } from "../media.js";
 import { AnswerClock, h, timeLimit, trialTools, waitForChoice } from "./common.js";
 
 export const name = "discrimination";
@@ -70,7 +71,7 @@ export async function present(ctx) {
   };
   // Each interval in turn, the ISI between them; only the last is the target (its log and
   // exposure count are the trial's).
-  const playAll = async (trialLog) => {
+  const playAll = async (trialLog, play = 1) => {
     busy = true;
     tools.replay.disabled = true;
     try {
@@ -83,7 +84,7 @@ export async function present(ctx) {
         status.textContent = t("discrimination.playing", { name: block.intervals[i] });
         // Each interval's entry of log.clips is named by the interval ("a", "x", "1"...).
         const role = () => block.intervals[i].toLowerCase();
-        await ctx.play([clip], trialLog, { role });
+        await ctx.play([clip], trialLog, { role, play });
       }
     } finally {
       for (const el of intervals) { el.classList.remove("now"); el.removeAttribute("aria-current"); }
@@ -95,7 +96,7 @@ export async function present(ctx) {
     if (busy || replays >= rules.replays) return;
     replays += 1;
     for (const b of buttons) b.el.disabled = true;
-    try { await playAll(ctx.newLog()); } catch (err) { ctx.mediaProblem(err); }
+    try { await playAll(replayLog(log), replays + 1); } catch (err) { ctx.mediaProblem(err); }
     allow();
   });
   const answer = waitForChoice(buttons);

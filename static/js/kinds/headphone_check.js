@@ -3,6 +3,7 @@
 // server from avlab_core/hearing.py), then choose the interval (click, tap or key 1-3).
 // Records: response ("confirmed", or the interval "1".."3"), rt_ms, replays, the playback log.
 
+import { replayLog } from "../media.js";
 import { AnswerClock, h, waitForChoice } from "./common.js";
 
 export const name = "headphone_check";
@@ -32,7 +33,9 @@ async function calibration(ctx) {
   let plays = 0;
   play.addEventListener("click", async () => {
     play.disabled = true;
-    try { await ctx.play(item.clips, plays === 0 ? log : ctx.newLog()); } catch (err) { ctx.mediaProblem(err); }
+    try {
+      await ctx.play(item.clips, plays === 0 ? log : replayLog(log), { play: plays + 1 });
+    } catch (err) { ctx.mediaProblem(err); }
     plays += 1;
     play.disabled = false;
     confirm.disabled = false;

@@ -3,7 +3,7 @@
 // replays (both sides together) and a playback log covering both targets.
 
 import { AnswerClock, h, waitForChoice } from "./common.js";
-import { roleOf } from "../media.js";
+import { replayLog, roleOf } from "../media.js";
 
 export const name = "pairwise";
 
@@ -53,11 +53,11 @@ export async function present(ctx) {
   const clock = new AnswerClock();
   let replays = 0;
   let busy = false;
-  const playSide = async (side, log) => {
+  const playSide = async (side, log, play = 1) => {
     busy = true;
     for (const s of sides) { s.playButton.disabled = true; s.label.classList.toggle("now", s === side); }
     const role = (clip) => roleOf(clip, side.side.toLowerCase());
-    try { await ctx.play(side.clips, log, { role }); } catch (err) { ctx.mediaProblem(err); }
+    try { await ctx.play(side.clips, log, { role, play }); } catch (err) { ctx.mediaProblem(err); }
     side.plays += 1;
     side.label.classList.remove("now");
     busy = false;
@@ -69,7 +69,8 @@ export async function present(ctx) {
     s.playButton.addEventListener("click", async () => {
       if (busy || replays >= rules.replays) return;
       replays += 1;
-      await playSide(s, ctx.newLog());
+      // A side's replay is its play 2, 3... in the side's own entries (playback.csv).
+      await playSide(s, replayLog(s.log), s.plays + 1);
       refresh();
     });
   }
