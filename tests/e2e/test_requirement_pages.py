@@ -147,14 +147,6 @@ def desktop(browser: Browser) -> Iterator[Page]:
     yield from open_page(browser, viewport={"width": 1280, "height": 860}, reduced_motion="reduce")
 
 
-@pytest.fixture
-def phone(browser: Browser) -> Iterator[Page]:
-    """A phone: 390 x 844 CSS pixels, touch only."""
-    yield from open_page(
-        browser, viewport={"width": 390, "height": 844}, has_touch=True, is_mobile=True
-    )
-
-
 def arrive(page: Page, link: str) -> None:
     """Arrive from Prolific through the open link, consent; the runner's page loads slowly."""
     page.goto(f"{link}?PROLIFIC_PID=5f00aa11&STUDY_ID=study77&SESSION_ID=sess99")
@@ -298,9 +290,9 @@ def test_a_desktop_participant_measures_distance_is_warned_and_runs_out_of_time(
 
 
 def test_a_phone_is_refused_until_its_connection_is_fast_then_measures_the_card(
-    phone_server: LiveServer, phone: Page, tmp_path: Path
+    phone_server: LiveServer, phone_page: Page, tmp_path: Path
 ):
-    page = phone
+    page = phone_page
     arrive(page, open_link(phone_server))
     page.wait_for_selector("#speed-slow")
     text = page.inner_text("#speed-slow")
