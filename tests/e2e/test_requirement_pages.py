@@ -4,7 +4,8 @@ DevTools protocol) and the session time limit (Prolific's timed-out code); what 
 and exported.
 
 One browser run per study: a Prolific participant of a study asking for all three at a
-desktop's 1280 px, and a phone (390 px) meeting a refusing speed check and the card alone.
+desktop's 1280 px (reduced motion: the participant moves the blind-spot dot), and a phone
+(390 px) meeting a refusing speed check and the sweeping dot, tapped.
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ DESKTOP = """\
   min_mbps: 1
   slow_connection: warn"""
 PHONE = """\
-  viewing_distance: {method: card}
+  viewing_distance: {method: blind_spot, repetitions: 2}
   min_mbps: 1
   slow_connection: refuse"""
 # 50 kB/s is 0.4 Mb/s, below the studies' 1 Mb/s. Unthrottled, localhost gives about 4 Mb/s
@@ -74,6 +75,12 @@ new MutationObserver(() => {
   if (phase && phase !== window.lastPhase) { window.lastPhase = phase; window.phaseShown(phase); }
 }).observe(document, { attributes: true, subtree: true, attributeFilter: ["data-phase"] });
 """
+# The dot's centre's distance from the square's centre, in CSS px, as the page shows it.
+DOT_FROM_SQUARE = """() => {
+  const centre = (id) => { const r = document.getElementById(id).getBoundingClientRect();
+    return r.left + r.width / 2; };
+  return centre("spot-square") - centre("spot-dot");
+}"""
 CARD_MM = 85.6
 TAN = math.tan(math.radians(13.5))
 
@@ -289,7 +296,7 @@ def test_a_desktop_participant_measures_distance_is_warned_and_runs_out_of_time(
     assert verdicts(events) == ["slow"]
 
 
-def test_a_phone_is_refused_until_its_connection_is_fast_then_measures_the_card(
+def test_a_phone_is_refused_until_its_connection_is_fast_then_taps_the_sweeping_dot(
     phone_server: LiveServer, phone_page: Page, tmp_path: Path
 ):
     page = phone_page
@@ -307,15 +314,36 @@ def test_a_phone_is_refused_until_its_connection_is_fast_then_measures_the_card(
     page.wait_for_selector("#start")
     page.tap("#start")
 
-    # The card stands upright on a narrow screen; the card alone measures no distance.
+    # The card stands upright on a narrow screen.
     width = resize_card(page, 10)
     box = page.locator("#viewing-card-image").bounding_box()
     assert box and box["height"] > box["width"] and box["width"] <= 390
     screenshot(page, "requirement-390-card")
     page.tap("#card-done")
+
+    # The dot sweeps by itself. Left alone it reaches the edge of a phone's screen (about
+    # 8 cm from the square): that sweep is void and taken again.
+    page.wait_for_selector("#viewing-blind-spot")
+    assert "tap “It vanished” the moment it disappears" in page.inner_text("#spot-text")
+    page.tap("#spot-start")
+    page.wait_for_selector("#spot-edge", state="visible", timeout=10_000)
+    assert page.inner_text("#spot-progress") == "0 of 2 done"
+    screenshot(page, "requirement-390-blind-spot-edge")
+    seen = []
+    for _ in range(2):
+        page.tap("#spot-start")
+        page.wait_for_timeout(500)  # 20 mm more at 40 mm/s: 40 mm from the square
+        seen.append(page.evaluate(DOT_FROM_SQUARE))
+        page.tap("#spot-vanished")
     wait_phase(page, "intro")
 
     row, events = participant_rows(phone_server, tmp_path / "export")
-    assert row["px_per_mm"] == f"{round(width / CARD_MM, 3):g}"
-    assert row["viewing_distance_cm"] == ""
+    px_mm = width / CARD_MM
+    assert row["px_per_mm"] == f"{round(px_mm, 3):g}"
+    (measured,) = [e for e in events if e["kind"] == "viewing_distance"]
+    recorded = json.loads(measured["detail"])["blind_spot_px"]
+    # Recorded where the dot was at the tap: a little farther than when the test looked.
+    assert all(0 <= r - s < 60 for r, s in zip(recorded, seen, strict=True)), (recorded, seen)
+    mean_mm = sum(recorded) / len(recorded) / px_mm
+    assert abs(float(row["viewing_distance_cm"]) - mean_mm / TAN / 10) < 0.05
     assert verdicts(events) == ["slow", "slow", "ok"]

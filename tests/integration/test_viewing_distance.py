@@ -78,6 +78,23 @@ def test_the_estimate_is_computed_stored_given_back_and_exported(
     )
 
 
+def test_the_card_alone_stores_the_screens_scale_and_no_distance(
+    app, tutor, participants, client, tmp_path
+):
+    card = redefine(
+        app, tutor, "requirements:\n", "requirements:\n  viewing_distance: {method: card}\n"
+    )
+    token = participants.started(card)
+    # Sweeps sent anyway are no part of the card's measure.
+    response = _post(client, token, {"card_width_px": 300.0, "blind_spot_px": [1, 2]})
+    assert response.status_code == 201, response.get_json()
+    assert response.get_json()["viewing_distance_cm"] is None
+    px_mm, cm, events = _stored(token)
+    assert (round(px_mm, 4), cm, events) == (3.5047, None, 1)
+    (row,) = _participants_csv(card, tmp_path / "out")
+    assert (row["px_per_mm"], row["viewing_distance_cm"]) == ("3.505", "")
+
+
 @pytest.mark.parametrize(
     ("body", "fragment"),
     [
