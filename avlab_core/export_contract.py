@@ -100,6 +100,9 @@ EVENT_KINDS = (
     "break",  # a pause screen between trials (detail.seconds)
     "requirements_not_met",  # detail.failed: which requirement the device did not meet
     "connection_speed",  # the download measured before the first trial (detail.mbps...)
+    # The clips' area sized to requirements.viewing_distance.video_width_deg (detail.px,
+    # room_px: the page's width for it, fits: false when it had to be narrower).
+    "video_size",
 )
 # Events of events.csv the server writes itself (a browser may not post them): the measures
 # of the viewing-distance estimate (detail.card_width_px, blind_spot_px...), kept beside the

@@ -32,6 +32,9 @@ BLIND_SPOT_DEG = 13.5  # the blind spot's angle from the fixation point (Li et a
 PX_PER_MM_RANGE = (1.0, 20.0)
 DISTANCE_CM_RANGE = (10.0, 300.0)
 MAX_REPETITIONS = 10
+# 90 degrees across is twice the distance (1.2 m at 60 cm): wider than a desk's screen, so
+# more is a mistake (a size in px or cm given for one in degrees).
+MAX_VIDEO_DEG = 90
 METHODS = ("card", "blind_spot")
 
 

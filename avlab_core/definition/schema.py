@@ -21,7 +21,7 @@ from pydantic import (
 )
 
 from avlab_core.definition.errors import duplicates
-from avlab_core.viewing_distance import MAX_REPETITIONS
+from avlab_core.viewing_distance import MAX_REPETITIONS, MAX_VIDEO_DEG
 
 SLUG_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,62}$"
 # Letters and digits of any script (\w is Unicode in both pydantic's Rust engine and re).
@@ -358,11 +358,18 @@ class ViewingDistance(Model):
 
     method: Literal["card", "blind_spot"] = "blind_spot"
     repetitions: Annotated[int, Field(ge=1, le=MAX_REPETITIONS)] = 5  # blind-spot sweeps
+    # The width of the area clips play in (video, talking head), in degrees of visual angle
+    # at the measured distance; None leaves it to the page's layout.
+    video_width_deg: Annotated[float, Field(gt=0, le=MAX_VIDEO_DEG)] | None = None
 
     @model_validator(mode="after")
-    def _repetitions_need_blind_spot(self) -> ViewingDistance:
+    def _blind_spot_options(self) -> ViewingDistance:
         if "repetitions" in self.model_fields_set and self.method != "blind_spot":
             raise ValueError("repetitions are the blind-spot sweeps: they need method blind_spot")
+        if self.video_width_deg is not None and self.method != "blind_spot":
+            raise ValueError(
+                "video_width_deg needs the viewing distance: it needs method blind_spot"
+            )
         return self
 
 

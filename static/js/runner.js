@@ -12,7 +12,7 @@ import { pauses, watchVisibility } from "./pauses.js";
 import { enterFullscreen, touchOnly, unmet, watchFullscreen } from "./requirements.js";
 import { measure, shownMbps, verdict } from "./speed.js";
 import { minutesLeft, msLeft } from "./timelimit.js";
-import { CARD_WIDTH_MM, measureBlindSpot, measureCard } from "./viewing_distance.js";
+import { CARD_WIDTH_MM, degreesToPx, measureBlindSpot, measureCard } from "./viewing_distance.js";
 import { h, paragraphs } from "./kinds/common.js";
 
 // The module of each kind the session uses, loaded from ./kinds/<kind>.js (the kind's name in
@@ -502,6 +502,25 @@ async function checkViewingDistance() {
   }
 }
 
+/**
+ * Size the area clips play in to `viewing_distance.video_width_deg` of visual angle at the
+ * stored estimate (CSS: `.sized-screen`), no wider than the page allows; report the size
+ * (a `video_size` event: `fits` false when the page was too narrow for it).
+ */
+function sizeVideo() {
+  const wanted = (doc.requirements || {}).viewing_distance;
+  const px = wanted && wanted.video_width_deg ? degreesToPx(wanted.video_width_deg, doc.viewing) : null;
+  if (!px) return;
+  const shown = Math.round(px * 10) / 10;
+  document.documentElement.style.setProperty("--screen-width", `${shown}px`);
+  document.body.classList.add("sized-screen");
+  const style = getComputedStyle(stage);
+  const room = stage.clientWidth - parseFloat(style.paddingLeft) - parseFloat(style.paddingRight);
+  events.report("video_size", {
+    video_width_deg: wanted.video_width_deg, px: shown, room_px: Math.round(room), fits: px <= room,
+  });
+}
+
 async function checkRequirements() {
   let reported = false;
   for (;;) {
@@ -694,6 +713,7 @@ async function run() {
   preloadFrom(index);
   await startScreen(resumed);
   await checkViewingDistance();
+  sizeVideo();
   let previous = index > 0 ? doc.items[index - 1] : null;
   let firstShown = true;
   let retry = false;

@@ -54,7 +54,7 @@ blocks:
 completion: {{code: DONE-1}}
 """
 DESKTOP = """\
-  viewing_distance: {method: blind_spot, repetitions: 5}
+  viewing_distance: {method: blind_spot, repetitions: 5, video_width_deg: 20}
   time_limit_minutes: 30
   show_time_left: true
   min_mbps: 1
@@ -240,12 +240,19 @@ def test_a_desktop_participant_measures_distance_is_warned_and_runs_out_of_time(
         if i < 4:  # after the fifth the page goes on
             assert page.inner_text("#spot-progress") == f"{i + 1} of 5 done"
 
-    # Then the study, with the minutes left shown; the first trial is answered in time.
+    # Then the study, with the minutes left shown; the first trial is answered in time. Its
+    # video is 20 degrees wide at the distance the sweeps gave.
     wait_phase(page, "intro")
     assert page.inner_text("#time-left") == "30 min left"
     page.click("#begin")
     wait_phase(page, "trial")
     page.wait_for_selector("button.choice:not([disabled])", timeout=30_000)
+    px_mm = width / CARD_MM
+    mean_mm = sum(20 + 2 * k for k in presses) / len(presses)
+    wide = 2 * (mean_mm / TAN) * math.tan(math.radians(10)) * px_mm  # 20 deg across, in px
+    box = page.locator("#screen").bounding_box()
+    assert box and abs(box["width"] - wide) < 0.6 and abs(box["height"] - wide * 3 / 4) < 0.6
+    screenshot(page, "requirement-1280-trial-20-degrees")
     first = page.get_attribute("body", "data-seq")
     page.click("button.choice[data-choice='happy']")
     page.wait_for_function("(s) => document.body.dataset.seq !== s", arg=first)
@@ -285,8 +292,6 @@ def test_a_desktop_participant_measures_distance_is_warned_and_runs_out_of_time(
 
     row, events = participant_rows(desktop_server, tmp_path / "export")
     assert row["status"] == "timed_out" and row["recruitment"] == "prolific"
-    px_mm = width / CARD_MM
-    mean_mm = sum(20 + 2 * k for k in presses) / len(presses)
     assert row["px_per_mm"] == f"{round(px_mm, 3):g}"
     assert abs(float(row["viewing_distance_cm"]) - mean_mm / TAN / 10) < 0.05
     (measured,) = [e for e in events if e["kind"] == "viewing_distance"]
@@ -294,6 +299,8 @@ def test_a_desktop_participant_measures_distance_is_warned_and_runs_out_of_time(
     assert detail["card_width_px"] == width and detail["method"] == "blind_spot"
     assert [round(px / px_mm, 1) for px in detail["blind_spot_px"]] == [20 + 2 * k for k in presses]
     assert verdicts(events) == ["slow"]
+    (size,) = [json.loads(e["detail"]) for e in events if e["kind"] == "video_size"]
+    assert size["fits"] is True and abs(size["px"] - wide) < 0.06 and size["video_width_deg"] == 20
 
 
 def test_a_phone_is_refused_until_its_connection_is_fast_then_taps_the_sweeping_dot(

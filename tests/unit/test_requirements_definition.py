@@ -104,6 +104,13 @@ def test_a_viewing_distance_defaults_to_the_blind_spot_five_times() -> None:
         ("{method: ruler}", "requirements.viewing_distance.method", "'card' or 'blind_spot'"),
         ("{repetitions: 0}", "requirements.viewing_distance.repetitions", "greater than or"),
         ("{repetitions: 11}", "requirements.viewing_distance.repetitions", "less than or equal"),
+        ("{video_width_deg: 0}", "requirements.viewing_distance.video_width_deg", "greater than 0"),
+        ("{video_width_deg: 91}", "requirements.viewing_distance.video_width_deg", "less than or"),
+        (
+            "{method: card, video_width_deg: 20}",
+            "requirements.viewing_distance",
+            "video_width_deg needs the viewing distance: it needs method blind_spot",
+        ),
         (
             "{method: card, repetitions: 3}",
             "requirements.viewing_distance",
