@@ -132,6 +132,8 @@ export function measureBlindSpot({ t, mount, pxPerMm, repetitions, touch }) {
       if (!running) return;
       // Under an overlay (fullscreen left) the participant is not looking: the sweep is void.
       if (overlayOpen()) { stop(); return; }
+      // A long gap between frames (the tab was hidden) is no sweep the participant watched.
+      if (last !== null && now - last > 250) { stop(); start.focus(); return; }
       if (last !== null) step(((now - last) / 1000) * DOT_SPEED_MM_S * pxPerMm);
       last = now;
       if (running) requestAnimationFrame(frame);

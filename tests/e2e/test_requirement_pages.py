@@ -24,7 +24,7 @@ from playwright.sync_api import Browser, Page
 
 from app.demo import make_placeholder_media
 from avlab_core.definition import load_definition
-from tests.e2e.conftest import LiveServer, open_page, screenshot, serve_study
+from tests.e2e.conftest import LiveServer, assert_accessible, open_page, screenshot, serve_study
 from tests.e2e.test_checks import export, wait_phase, with_db
 
 pytestmark = pytest.mark.e2e
@@ -223,6 +223,7 @@ def test_a_desktop_participant_measures_distance_is_warned_and_runs_out_of_time(
     width = resize_card(page, 20)
     assert page.is_visible("label[for=card-size]")
     screenshot(page, "requirement-1280-card")
+    assert_accessible(page, "the card page")
     page.click("#card-done")
 
     # The blind spot, five sweeps: the dot starts 20 mm from the square and each press of the
@@ -236,6 +237,7 @@ def test_a_desktop_participant_measures_distance_is_warned_and_runs_out_of_time(
             page.keyboard.press("ArrowLeft")
         if i == 2:
             screenshot(page, "requirement-1280-blind-spot")
+            assert_accessible(page, "the blind-spot page")
         page.keyboard.press("Space")  # on the focused "It vanished": recorded once
         if i < 4:  # after the fifth the page goes on
             assert page.inner_text("#spot-progress") == f"{i + 1} of 5 done"
