@@ -56,7 +56,11 @@ def test_the_estimate_is_computed_stored_given_back_and_exported(
 ):
     token = participants.started(measured)
     doc = participants.session(token)
-    assert doc["requirements"]["viewing_distance"] == {"method": "blind_spot", "repetitions": 3}
+    assert doc["requirements"]["viewing_distance"] == {
+        "method": "blind_spot",
+        "repetitions": 3,
+        "video_width_deg": None,
+    }
     assert doc["viewing"] is None
     sweeps = [SWEEP_AT_50_CM * 0.8, SWEEP_AT_50_CM, SWEEP_AT_50_CM * 1.2]  # 40, 50, 60 cm
     response = _post(client, token, {"card_width_px": 342.4, "blind_spot_px": sweeps})
