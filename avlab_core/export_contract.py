@@ -100,12 +100,23 @@ EVENT_KINDS = (
     "break",  # a pause screen between trials (detail.seconds)
     "requirements_not_met",  # detail.failed: which requirement the device did not meet
     "connection_speed",  # the download measured before the first trial (detail.mbps...)
+    # The clips' area sized to requirements.viewing_distance.video_width_deg (detail.px,
+    # room_px: the page's width for it, fits: false when it had to be narrower).
+    "video_size",
 )
+# Events of events.csv the server writes itself (a browser may not post them): the measures
+# of the viewing-distance estimate (detail.card_width_px, blind_spot_px...), kept beside the
+# estimate it stored.
+SERVER_EVENT_KINDS = ("viewing_distance",)
 # events.csv: one row per client event, in the order they happened.
 EVENT_COLUMNS = ("participant", "at", "kind", "block", "trial", "detail")
+# participants.csv, in a study with ``requirements.viewing_distance``: the estimate, after
+# HEARING_COLUMNS (``viewing_distance_cm`` empty with method ``card``).
+VIEWING_COLUMNS = ("px_per_mm", "viewing_distance_cm")
 # playback.csv: one row per clip an answer's trial played (context clips, the target, each
 # pairwise side, each discrimination interval), by participant, then seq, then playing order
-# (``avlab_core.playback``); ``role`` says which clip of the trial it was.
+# (``avlab_core.playback``); ``role`` says which clip of the trial it was, ``play`` which
+# playing (1 the first, 2, 3... the replays the participant asked for).
 PLAYBACK_CLIP_COLUMNS = (
     "participant",
     "block",
@@ -113,6 +124,7 @@ PLAYBACK_CLIP_COLUMNS = (
     "seq",
     "clip",
     "role",
+    "play",
     "onset_lag_ms",
     "stalls",
     "stalled_ms",
@@ -161,13 +173,15 @@ def answer_columns(
     ]
 
 
-def participant_columns(demographic_ids: Sequence[str]) -> list[str]:
-    """Return the header of participants.csv for a study with these demographic questions."""
+def participant_columns(demographic_ids: Sequence[str], *, viewing: bool = False) -> list[str]:
+    """Return the header of participants.csv for a study with these demographic questions;
+    ``viewing``: the study asks for the viewing-distance estimate (VIEWING_COLUMNS)."""
     return [
         "participant",
         *demographic_ids,
         *PARTICIPANT_TAIL,
         *RECRUITMENT_COLUMNS,
         *HEARING_COLUMNS,
+        *(VIEWING_COLUMNS if viewing else ()),
         *INCOMPLETE_COLUMNS,
     ]

@@ -12,6 +12,7 @@ import { pauses, watchVisibility } from "./pauses.js";
 import { enterFullscreen, touchOnly, unmet, watchFullscreen } from "./requirements.js";
 import { measure, shownMbps, verdict } from "./speed.js";
 import { minutesLeft, msLeft } from "./timelimit.js";
+import { CARD_WIDTH_MM, degreesToPx, measureBlindSpot, measureCard } from "./viewing_distance.js";
 import { h, paragraphs } from "./kinds/common.js";
 
 // The module of each kind the session uses, loaded from ./kinds/<kind>.js (the kind's name in
@@ -60,15 +61,19 @@ function api(path, options = {}) {
   });
 }
 
+// Set once the time-over page is up: an answer refused after the limit may arrive while the
+// runner is already on the next trial or the completion page, and nothing may replace it.
+let ended = false;
+
 function setPhase(phase, seq = "") {
-  if (otherTab) return;
+  if (otherTab || ended) return;
   document.body.dataset.phase = phase;
   document.body.dataset.seq = String(seq);
 }
 
 function mount(node) {
   // Once another tab has this session, this page shows only that message.
-  if (!otherTab) stage.replaceChildren(node);
+  if (!otherTab && !ended) stage.replaceChildren(node);
 }
 
 let wasOffline = false;
@@ -216,6 +221,7 @@ async function playSequence(clips, log, opts = {}) {
   // (the learner's) audio-only turns, listening, instead of leaving a black panel.
   const withHead = clips.some((c) => c.type === "head");
   for (const clip of clips) {
+    if (ended) return; // the time is over: nothing more plays
     let el = clip.type === "video" ? video : audio;
     let follow = null;
     screenEl.replaceChildren();
@@ -246,7 +252,7 @@ async function playSequence(clips, log, opts = {}) {
     // and its stalls count in the answer's (issue 19); a kind's `opts.role(clip)` names the
     // entries (a pairwise side, a discrimination interval), else "context" and "target".
     await playClip(el, clip, {
-      cache, log, head: follow, role: opts.role ? opts.role(clip) : roleOf(clip),
+      cache, log, head: follow, role: opts.role ? opts.role(clip) : roleOf(clip), play: opts.play,
       onBlocked: () => { events.report("autoplay_blocked", { url: clip.url }); return waitForGesture(t("media.autoplay")); },
       onRetry: (attempt, err) => events.report("media_retry", { attempt, url: clip.url, message: String(err) }),
     });
@@ -390,6 +396,7 @@ function timedOut() {
   document.getElementById("time-left")?.remove();
   saveStatus.hidden = true;
   endPage(doc.timed_out, { id: "timed-out", phase: "timed-out", heading: "timed_out.heading", text: "timed_out.text" });
+  ended = true;
 }
 
 /** Show the minutes left when the study asks; at zero, ask the server whether time is over. */
@@ -451,6 +458,67 @@ async function checkSpeed() {
     });
     if (!refuse) return;
   }
+}
+
+/**
+ * Before the first trial of a study with `requirements.viewing_distance` (after the start
+ * button, so in the fullscreen the study runs in): the card, then the blind spot with method
+ * blind_spot. The server computes and stores the estimate from the measures; a measure it
+ * refuses (a card not resized, a press at the start) is taken again. Once per session.
+ */
+async function checkViewingDistance() {
+  const wanted = (doc.requirements || {}).viewing_distance;
+  if (!wanted || doc.viewing) return;
+  let problem = null;
+  for (;;) {
+    setPhase("viewing");
+    if (problem) {
+      await new Promise((resolve) => {
+        const again = h("button", { class: "primary", type: "button", id: "viewing-again" }, t("viewing.again"));
+        mount(h("div", { class: "intro", id: "viewing-problem", role: "alert" },
+          h("p", { class: "problem", text: t("viewing.refused", { message: problem }) }), again));
+        again.focus();
+        again.addEventListener("click", () => resolve(), { once: true });
+      });
+    }
+    const measures = { card_width_px: await measureCard({ t, mount }) };
+    if (wanted.method === "blind_spot") {
+      measures.blind_spot_px = await measureBlindSpot({ t, mount, touch: touchOnly(),
+        pxPerMm: measures.card_width_px / CARD_WIDTH_MM, repetitions: wanted.repetitions });
+    }
+    mount(h("div", { class: "intro", id: "viewing-saving" }, h("p", { text: t("viewing.saving") })));
+    let response;
+    try {
+      response = await api("/viewing_distance", { method: "POST", body: JSON.stringify(measures) });
+    } catch (err) {
+      problem = t("status.offline"); // no connection: measured again once it is back
+      continue;
+    }
+    const body = await response.json().catch(() => ({}));
+    if (response.ok) { doc.viewing = body; return; }
+    // The study was archived meanwhile: the page says so in the study's language.
+    if (body.error === "study_closed") { window.location.reload(); return; }
+    problem = body.message || `HTTP ${response.status}`;
+  }
+}
+
+/**
+ * Size the area clips play in to `viewing_distance.video_width_deg` of visual angle at the
+ * stored estimate (CSS: `.sized-screen`), no wider than the page allows; report the size
+ * (a `video_size` event: `fits` false when the page was too narrow for it).
+ */
+function sizeVideo() {
+  const wanted = (doc.requirements || {}).viewing_distance;
+  const px = wanted && wanted.video_width_deg ? degreesToPx(wanted.video_width_deg, doc.viewing) : null;
+  if (!px) return;
+  const shown = Math.round(px * 10) / 10;
+  document.documentElement.style.setProperty("--screen-width", `${shown}px`);
+  document.body.classList.add("sized-screen");
+  const style = getComputedStyle(stage);
+  const room = stage.clientWidth - parseFloat(style.paddingLeft) - parseFloat(style.paddingRight);
+  events.report("video_size", {
+    video_width_deg: wanted.video_width_deg, px: shown, room_px: Math.round(room), fits: px <= room,
+  });
 }
 
 async function checkRequirements() {
@@ -565,6 +633,7 @@ async function finish() {
     await outbox.flush();
     if (outbox.pending > 0) await new Promise((r) => setTimeout(r, 1000));
   }
+  if (ended) return; // the last answer came after the time limit: refused, not complete
   let completion = lastAck && lastAck.completion;
   if (!completion) {
     const fresh = await refreshFromServer();
@@ -643,10 +712,13 @@ async function run() {
   if (!resumed) await checkSpeed();
   preloadFrom(index);
   await startScreen(resumed);
+  await checkViewingDistance();
+  sizeVideo();
   let previous = index > 0 ? doc.items[index - 1] : null;
   let firstShown = true;
   let retry = false;
   while (index < doc.items.length) {
+    if (ended) return;
     const item = doc.items[index];
     const block = blockOf(item.block);
     const newBlock = !previous || previous.block !== item.block;
