@@ -481,7 +481,7 @@ async function checkViewingDistance() {
         again.addEventListener("click", () => resolve(), { once: true });
       });
     }
-    const measures = { card_width_px: await measureCard({ t, mount }) };
+    const measures = { card_width_px: await measureCard({ t, mount, touch: touchOnly() }) };
     if (wanted.method === "blind_spot") {
       measures.blind_spot_px = await measureBlindSpot({ t, mount, touch: touchOnly(),
         pxPerMm: measures.card_width_px / CARD_WIDTH_MM, repetitions: wanted.repetitions });

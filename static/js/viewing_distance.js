@@ -42,7 +42,7 @@ function stillMotion() {
  * matches. A range input (arrow keys, dragging, a tap) resizes it; on a narrow screen the card
  * stands upright so its long side fits.
  */
-export function measureCard({ t, mount }) {
+export function measureCard({ t, mount, touch }) {
   return new Promise((resolve) => {
     const upright = window.innerWidth < 600;
     const maxPx = Math.max(300, Math.floor(upright ? window.innerHeight * 0.8 : window.innerWidth - 48));
@@ -64,7 +64,7 @@ export function measureCard({ t, mount }) {
     size();
     mount(h("div", { class: "intro viewing", id: "viewing-card" },
       h("h1", { text: t("viewing.card_heading") }),
-      h("p", { id: "viewing-card-text", text: t("viewing.card_text") }),
+      h("p", { id: "viewing-card-text", text: t(touch ? "viewing.card_text_touch" : "viewing.card_text") }),
       label, slider, card, done));
     slider.focus();
     done.addEventListener("click", () => resolve(Number(slider.value)), { once: true });
