@@ -8,6 +8,7 @@ URL_PREFIX = "/console"  # where the app mounts the console (its error pages are
 # The views attach themselves to bp; one module per group of pages.
 from app.experimenter import (  # noqa: E402,F401
     audit_pages,
+    builder_pages,
     common,
     data_pages,
     media_pages,

@@ -48,7 +48,8 @@ def index() -> tuple[str, int]:
     )
 
 
-def _definition_text() -> str:
+def definition_text() -> str:
+    """Return the definition a form sends: its uploaded file, else its text area."""
     upload = request.files.get("file")
     if upload is not None and upload.filename:
         data = upload.read(MAX_DEFINITION_BYTES + 1)
@@ -61,7 +62,7 @@ def _definition_text() -> str:
     return request.form.get("definition", "").replace("\r\n", "\n")
 
 
-def _template_text(name: str) -> str:
+def template_text(name: str) -> str:
     """Return the YAML of the shipped template ``name`` with a slug free on this instance."""
     # Slugs are unique over every study, archived and other people's included.
     taken = set(
@@ -84,14 +85,14 @@ def new_study() -> tuple[str, int] | Response:
     text, error, unknown = "", None, None
     if chosen:
         try:
-            text = _template_text(chosen)
+            text = template_text(chosen)
         except study_templates.UnknownTemplate:
             # Answered on the chooser itself (not the console's bare 404 page), so the name
             # asked for is shown beside the templates there are.
             chosen, unknown = None, chosen
     if request.method == "POST":
         try:
-            text = _definition_text()
+            text = definition_text()
             experiment = studies.create_study(
                 db.session, text, owner=actor(), store=store(), ip=ip()
             )
@@ -135,7 +136,7 @@ def definition(slug: str) -> tuple[str, int] | Response:
     experiment = study(slug, "editor" if posting else "viewer", writable=posting)
     text, error = experiment.definition_yaml, None
     if request.method == "POST":
-        text = _definition_text()
+        text = definition_text()
         try:
             saved = studies.save_definition(
                 db.session, experiment, text, actor=actor(), store=store(), ip=ip()

@@ -34,6 +34,8 @@ if (editor) {
   };
 
   area.addEventListener("input", render);
+  // The study builder writes the text from its form (static/js/console/builder.js).
+  area.addEventListener("builder:written", render);
   area.addEventListener("scroll", () => { gutter.scrollTop = area.scrollTop; });
   // Tab inserts two spaces (YAML indents with spaces); Escape then Tab leaves the field.
   let escaped = false;
