@@ -97,13 +97,16 @@ def answer_through_api(server: LiveServer, token: str, count: int) -> None:
 def serve_study(
     template: dict[str, Any],
     tmp_path: Path,
-    definition: Path,
+    definition: Path | None,
     n: int,
     *,
     args: tuple[str, ...] = (),
     env: dict[str, str] | None = None,
 ) -> Iterator[LiveServer]:
     """Import a study with n participants on a fresh database, serve it, stop it after.
+
+    With ``definition`` None, the instance has its first account (``e2e``, the administrator,
+    as ``avlab create-user`` makes it) and no study.
 
     ``args`` go to `avlab serve` (``--workers 3``...), ``env`` to its environment.
     """
@@ -120,10 +123,11 @@ def serve_study(
     app = server.app()
     with app.app_context():
         owner = create_user(db.session, "e2e", "e2e-password")
-        experiment = import_experiment(
-            db.session, definition, owner=owner, store=MediaStore(media)
-        ).experiment
-        server.tokens = [p.token for p in create_participants(db.session, experiment, n)]
+        if definition is not None:
+            experiment = import_experiment(
+                db.session, definition, owner=owner, store=MediaStore(media)
+            ).experiment
+            server.tokens = [p.token for p in create_participants(db.session, experiment, n)]
         db.session.remove()
         db.engine.dispose()
     from app.keys import key_environment

@@ -150,7 +150,7 @@ function subFields(subs, values) {
 
 function group(desc, target) {
   if (typeof target[desc.key] !== "object" || target[desc.key] === null) target[desc.key] = {};
-  return h("fieldset", { class: "bf-group" }, h("legend", {}, desc.label, " ", h("code", { text: desc.key })),
+  return h("fieldset", { class: "bf-group", "data-field": desc.key }, h("legend", {}, desc.label, " ", h("code", { text: desc.key })),
     ...subFields(desc.subs, target[desc.key]));
 }
 
@@ -186,7 +186,7 @@ function trials(desc, target) {
   const value = target[desc.key];
   value.factorial = value.factorial || {};
   value.rows = value.rows || [];
-  const set = h("fieldset", { class: "bf-group" }, h("legend", {}, desc.label, " ", h("code", { text: desc.key })));
+  const set = h("fieldset", { class: "bf-group", "data-field": desc.key }, h("legend", {}, desc.label, " ", h("code", { text: desc.key })));
   const mode = h("select", {}, ...[["factorial", t("console.js.builder_factorial")], ["listed", t("console.js.builder_listed")]]
     .map(([v, label]) => h("option", { value: v, text: label, selected: v === value.mode })));
   const body = h("div");
