@@ -3,13 +3,15 @@
 The instance's first account (made as `avlab create-user` makes it) creates a new account on
 the Accounts page, as the README says further accounts are made. The new account opens the MOS
 template in the builder, changes its title in the form and creates it (avlab makes every clip:
-nothing to upload); then builds the paper's tutor study in the builder's form alone (factors,
-clip naming patterns, blocks with practice, feedback, order constraints, breaks, answer rules,
-pairs, questions, requirements, completion), never typing in the YAML box, and the definition
-the form wrote expands to the very trials and clips of the shipped study. The files the patterns
-need are listed beside the form; they are uploaded, a trial is previewed (a pilot), an open
-link is answered by a participant (three trials in the browser, the rest through the API), and
-the export and the report come out complete. The builder is photographed at 1280 and 390 px.
+nothing to upload), changes its prompt in *Edit in builder* and saves it, and sees the YAML
+side edited (a mistake leaves the form as it was, a valid text fills it). Then it builds the
+paper's tutor study in the builder's form alone (factors, clip naming patterns, blocks with
+practice, feedback, order constraints, breaks, answer rules, pairs, questions, requirements,
+completion), never typing in the YAML box, and the definition the form wrote expands to the
+very trials and clips of the shipped study. The files the patterns need are listed beside the
+form; they are uploaded, a trial is previewed (a pilot), an open link is answered by a
+participant (three trials in the browser, the rest through the API), and the export and the
+report come out complete. The builder is photographed at 1280 and 390 px.
 """
 
 from __future__ import annotations
@@ -302,6 +304,28 @@ def test_a_new_account_builds_two_studies_without_typing_yaml(
     page.wait_for_selector("#media-complete", timeout=120_000)  # avlab made every clip
     page.goto(f"{url}/console/s/mos/")
     assert page.inner_text("h1") == "Naturalness of four voices"
+
+    # Edit in builder: a change in the form is saved as the definition page saves it.
+    page.goto(f"{url}/console/s/mos/definition")
+    page.click("#edit-in-builder")
+    synced(page)
+    naturalness = page.locator(".bf-block").first
+    own(naturalness, "prompt").fill("How natural is this voice?")
+    synced(page)
+    page.click("button:has-text('Check and save')")
+    page.wait_for_selector("p.notice[role=status]")
+    synced(page)
+    assert "prompt: How natural is this voice?" in page.input_value("#definition")
+    # The YAML side of the same page: a mistake is said in plain words and the form stays as
+    # it was; a valid text fills the form (not saved).
+    yaml = page.input_value("#definition")
+    page.fill("#definition", yaml.replace("title: Naturalness\n", "title: [Naturalness\n", 1))
+    page.wait_for_selector("body[data-builder=yaml-bad]")
+    assert "is not closed" in page.inner_text("#builder-issues")
+    assert own(page.locator(".bf-block").first, "title").input_value() == "Naturalness"
+    page.fill("#definition", yaml.replace("title: Naturalness\n", "title: Natural\n", 1))
+    synced(page)
+    assert own(page.locator(".bf-block").first, "title").input_value() == "Natural"
 
     # The tutor study, built in the form.
     page.goto(f"{url}/console/new")
