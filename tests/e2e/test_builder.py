@@ -349,6 +349,7 @@ def test_a_new_account_builds_two_studies_without_typing_yaml(
     # The files each naming pattern needs, listed beside the form.
     pattern = page.locator("[data-clip='tutor_{situation}_{audio}_{visual}']")
     assert "48 file(s)" in pattern.inner_text()
+    pattern.locator("summary").click()
     assert "media/tutor_different_mistake_angry_sad.webm" in pattern.inner_text()
 
     # The builder photographed at both widths: at 390 px the form is above the YAML, and
@@ -368,6 +369,7 @@ def test_a_new_account_builds_two_studies_without_typing_yaml(
     page.wait_for_selector("#upload-form")
     assert "clip(s) still lack files" in page.inner_text("main")
     files = sorted((tutor_dir / "media").glob("*.webm"))
+    page.wait_for_load_state()  # the upload script listens to the picker once it has run
     page.set_input_files("#files", [str(f) for f in files])
     page.wait_for_selector("#media-complete", timeout=90_000)
 

@@ -14,6 +14,7 @@ import sqlalchemy as sa
 
 from app.extensions import db
 from app.models import AuditEntry, Experiment
+from app.services.templates import templates
 from tests.conftest import TUTOR_DEFINITION
 from tests.console_support import Console, owner_console
 
@@ -151,3 +152,12 @@ def test_edit_in_builder_saves_as_the_definition_page_does(anna, tutor):
         )
         == 1
     )
+
+
+def test_every_template_opens_in_the_builder(anna):
+    # The mapping of each template is checked in tests/unit/test_builder_form.py; here, that
+    # each one's page is the builder holding its text.
+    for tpl in templates():
+        page = anna.get(f"/console/new/builder?template={tpl.name}").get_data(as_text=True)
+        assert 'id="builder-layout"' in page, tpl.name
+        assert _editor_text(page) == tpl.text, tpl.name

@@ -223,7 +223,10 @@ function renderFiles() {
   box.replaceChildren(h("h4", { text: t("console.js.builder_files") }), h("ul", { class: "bf-file-list" },
     ...files.map((f) => h("li", { "data-clip": f.clip }, h("code", { text: f.clip }), ": ",
       f.problem ? f.problem : f.made ? t("console.js.builder_made") : t("console.js.builder_files_n", { n: f.files.length }),
-      f.files.length ? h("span", { class: "bf-names" }, " ", ...f.files.flatMap((name, i) => [i ? ", " : "", h("code", { text: name })])) : null))));
+      f.files.length
+        ? h("details", { class: "bf-names", open: f.files.length <= 6 }, h("summary", { text: t("console.js.builder_show_files") }),
+          h("ul", { class: "columns" }, ...f.files.map((name) => h("li", {}, h("code", { text: name })))))
+        : null))));
 }
 
 function blockCard(block, i) {
