@@ -11,7 +11,9 @@ Pure: no Flask, no database, no pandas. One module per step:
   into trials by its kind (``templates``: the template helpers);
 - ``checks``: cross-references (clips named by trials, factors named by templates and
   constraints, repeated ids);
-- ``model``: the expanded ``Definition`` (clips, trials) that the rest of avlab uses.
+- ``model``: the expanded ``Definition`` (clips, trials) that the rest of avlab uses;
+- ``builder_form`` (with ``builder_codecs`` and ``builder_yaml``): the console's study builder,
+  a definition's data as form fields and back.
 """
 
 from avlab_core.definition.errors import DefinitionError, Issue

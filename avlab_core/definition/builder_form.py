@@ -18,24 +18,36 @@ is decided by writing it into the form and reading it back: only a value that co
 identical (type included) is shown as fields, so ``from_form(to_form(d)) == d`` holds for any
 ``d`` (tests/unit/test_builder_form.py checks it with hypothesis).
 
-Pure: no Flask, no database.
+The values are written and read by the codecs of ``builder_codecs``; the YAML by
+``builder_yaml``. Pure: no Flask, no database.
 """
 
 from __future__ import annotations
 
-import io
 import itertools
-import re
 import typing
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from ruamel.yaml import YAML
-from ruamel.yaml.comments import CommentedMap, CommentedSeq
-from ruamel.yaml.error import MarkedYAMLError, YAMLError
-from ruamel.yaml.scalarstring import LiteralScalarString
-
+from avlab_core.definition.builder_codecs import (
+    MISSING,
+    BadForm,
+    Codec,
+    Flag,
+    Items,
+    Number,
+    Options,
+    Path,
+    Record,
+    Scalar,
+    Sub,
+    Text,
+    Trials,
+    Unfit,
+    same,
+)
+from avlab_core.definition.builder_yaml import load_data, to_yaml
 from avlab_core.definition.errors import DefinitionError, Issue
 from avlab_core.definition.schema import (
     AnswerRules,
@@ -46,21 +58,23 @@ from avlab_core.definition.schema import (
 )
 from avlab_core.definition.spec import DefinitionSpec
 from avlab_core.definition.templates import fill, template_fields
-from avlab_core.definition.yaml_errors import explain
 from avlab_core.kinds.registry import BLOCK_KINDS
 
-Path = tuple[str | int, ...]
-
-
-class Unfit(ValueError):
-    """A value the form cannot hold exactly (it is kept as written in YAML instead)."""
-
-
-class BadForm(ValueError):
-    """A form sent to ``from_form`` that is not shaped as ``to_form`` makes them."""
-
-
-# --- values <-> text ------------------------------------------------------------------------
+__all__ = [
+    "BadForm",
+    "Built",
+    "DefinitionError",
+    "PatternFiles",
+    "Unfit",
+    "build",
+    "from_form",
+    "layout",
+    "load_data",
+    "pattern_files",
+    "same",
+    "to_form",
+    "to_yaml",
+]
 
 
 def _literal_options(annotation: Any) -> tuple[str, ...]:
@@ -72,296 +86,6 @@ def _literal_options(annotation: Any) -> tuple[str, ...]:
 
 def _options(model: Any, name: str) -> tuple[str, ...]:
     return _literal_options(model.model_fields[name].annotation)
-
-
-_INT = re.compile(r"^-?\d+$")
-
-
-@dataclass(frozen=True)
-class Text:
-    """A text field: ``widget`` text, long (a text area) or choice (``options``)."""
-
-    widget: str = "text"
-    options: tuple[str, ...] = ()
-
-    def encode(self, value: Any) -> str:
-        """Return the field's text for a value (Unfit if it is not text)."""
-        if type(value) is not str or value == "":
-            raise Unfit(value)
-        return value
-
-    def decode(self, text: str) -> Any:
-        """Return the value of the field's text."""
-        return text
-
-
-@dataclass(frozen=True)
-class Number:
-    """A number field (``whole``: an integer)."""
-
-    whole: bool = False
-
-    @property
-    def widget(self) -> str:
-        """The input's type."""
-        return "number"
-
-    def encode(self, value: Any) -> str:
-        """Return the number as typed (Unfit for anything else)."""
-        if type(value) is int or (type(value) is float and not self.whole):
-            return repr(value)
-        raise Unfit(value)
-
-    def decode(self, text: str) -> Any:
-        """Return the typed number (text that is no number stays text: validation names it)."""
-        text = text.strip()
-        if _INT.match(text):
-            return int(text)
-        try:
-            return text if self.whole else float(text)
-        except ValueError:
-            return text
-
-
-@dataclass(frozen=True)
-class Flag:
-    """Yes or no (or not written: the default)."""
-
-    widget: str = "flag"
-
-    def encode(self, value: Any) -> str:
-        """Return ``true`` or ``false``."""
-        if type(value) is not bool:
-            raise Unfit(value)
-        return "true" if value else "false"
-
-    def decode(self, text: str) -> Any:
-        """Return the flag (other text stays text: validation names it)."""
-        return {"true": True, "false": False}.get(text, text)
-
-
-@dataclass(frozen=True)
-class Items:
-    """A list written as text: ``a, b, c`` (``sep`` ``, ``) or one item per line (``\\n``);
-    with ``pairs``, each item is ``name=value`` (a mapping; ``whole``: integer values)."""
-
-    sep: str = ", "
-    pairs: bool = False
-    whole: bool = False
-
-    @property
-    def widget(self) -> str:
-        """A text area for one item per line, else a text field."""
-        return "long" if self.sep == "\n" else "text"
-
-    def _item(self, text: Any) -> str:
-        if type(text) is not str or not text or text != text.strip() or "\n" in text:
-            raise Unfit(text)
-        if self.sep.strip() and self.sep.strip() in text:
-            raise Unfit(text)
-        return text
-
-    def encode(self, value: Any) -> str:
-        """Return the list (or mapping) as text."""
-        if self.pairs:
-            if type(value) is not dict or not value:
-                raise Unfit(value)
-            out = []
-            for name, v in value.items():
-                if self.whole and type(v) is not int:
-                    raise Unfit(v)
-                text = str(v) if self.whole else v
-                if "=" in self._item(name) or "=" in self._item(text):
-                    raise Unfit(name)
-                out.append(f"{name}={text}")
-            return self.sep.join(out)
-        if type(value) is not list or not value:
-            raise Unfit(value)
-        return self.sep.join(self._item(v) for v in value)
-
-    def decode(self, text: str) -> Any:
-        """Return the list (or mapping) the text says."""
-        parts = [p.strip() for p in text.split(self.sep.strip() or "\n") if p.strip()]
-        if not self.pairs:
-            return parts
-        out: dict[str, Any] = {}
-        for part in parts:
-            name, _, v = part.partition("=")
-            v = v.strip()
-            out[name.strip()] = int(v) if self.whole and _INT.match(v) else v
-        return out
-
-
-@dataclass(frozen=True)
-class Options(Items):
-    """A choice question's options, ``id=label, ...`` (a list of ``{id, label}``)."""
-
-    pairs: bool = True
-
-    def encode(self, value: Any) -> str:
-        """Return the options as ``id=label`` items."""
-        if type(value) is not list or not all(
-            type(o) is dict and list(o) == ["id", "label"] for o in value
-        ):
-            raise Unfit(value)
-        return super().encode({o["id"]: o["label"] for o in value} if value else {})
-
-    def decode(self, text: str) -> Any:
-        """Return the list of ``{id, label}``."""
-        return [{"id": k, "label": v} for k, v in super().decode(text).items()]
-
-
-Scalar = Text | Number | Flag | Items
-
-
-@dataclass(frozen=True)
-class Sub:
-    """One field of a record: where its value is in the record, its label and its codec."""
-
-    path: Path
-    label: str
-    codec: Scalar
-
-    @property
-    def name(self) -> str:
-        """The field's name in the form (its path, dotted)."""
-        return ".".join(str(p) for p in self.path)
-
-
-@dataclass(frozen=True)
-class Record:
-    """A mapping shown as a set of fields (``many``: a list of them, rows; ``keyed``: a
-    mapping of them by name, rows whose first field is the name)."""
-
-    subs: tuple[Sub, ...]
-    many: bool = False
-    keyed: str | None = None  # the label of the name field of a keyed mapping
-
-    @property
-    def widget(self) -> str:
-        """rows or group."""
-        return "rows" if self.many or self.keyed else "group"
-
-    def _one(self, value: Any) -> dict[str, str]:
-        if type(value) is not dict:
-            raise Unfit(value)
-        out = {}
-        for sub in self.subs:
-            found = _get(value, sub.path)
-            if found is not _MISSING:
-                out[sub.name] = sub.codec.encode(found)
-        return out
-
-    def _back(self, texts: Any) -> dict[str, Any]:
-        if not isinstance(texts, Mapping):
-            raise BadForm("a record must be an object of texts")
-        out: dict[str, Any] = {}
-        for sub in self.subs:
-            text = texts.get(sub.name, "")
-            if not isinstance(text, str):
-                raise BadForm(f"{sub.name} must be text")
-            if text.strip() or (text and isinstance(sub.codec, Text)):
-                _put(out, sub.path, sub.codec.decode(text))
-        return out
-
-    def encode(self, value: Any) -> Any:
-        """Return the record's texts (a list of them for rows)."""
-        if self.keyed:
-            if type(value) is not dict or not value:
-                raise Unfit(value)
-            return [{"name": Text().encode(k), **self._one(v)} for k, v in value.items()]
-        if self.many:
-            if type(value) is not list or not value:
-                raise Unfit(value)
-            return [self._one(v) for v in value]
-        return self._one(value)
-
-    def decode(self, texts: Any) -> Any:
-        """Return the value of the record's texts (_MISSING when nothing is filled in)."""
-        if self.keyed or self.many:
-            if not isinstance(texts, list):
-                raise BadForm("rows must be a list")
-            rows = [r for r in texts if isinstance(r, Mapping) and any(_text_values(r))]
-            if self.keyed:
-                value = {str(r.get("name", "")).strip(): self._back(r) for r in rows}
-            else:
-                value = [self._back(r) for r in rows]
-            return value or _MISSING
-        return self._back(texts) or _MISSING
-
-
-def _text_values(row: Mapping[str, Any]) -> list[str]:
-    return [v for v in row.values() if isinstance(v, str) and v.strip()]
-
-
-@dataclass(frozen=True)
-class Trials:
-    """A block's ``trials``: a factorial (a record) or listed trials (rows)."""
-
-    factorial: Record
-    listed: Record
-    widget: str = "trials"
-
-    def encode(self, value: Any) -> dict[str, Any]:
-        """Return ``{mode, factorial}`` or ``{mode, rows}``."""
-        if type(value) is dict:
-            return {"mode": "factorial", "factorial": self.factorial.encode(value), "rows": []}
-        return {"mode": "listed", "factorial": {}, "rows": self.listed.encode(value)}
-
-    def decode(self, texts: Any) -> Any:
-        """Return the factorial mapping or the list of trials."""
-        if not isinstance(texts, Mapping):
-            raise BadForm("trials must be an object")
-        if texts.get("mode") == "listed":
-            return self.listed.decode(texts.get("rows", []))
-        return self.factorial.decode(texts.get("factorial", {}))
-
-
-Codec = Scalar | Record | Trials
-
-_MISSING: Any = object()
-
-
-def _get(value: Any, path: Path) -> Any:
-    for part in path:
-        if isinstance(part, int):
-            if type(value) is not list or part >= len(value):
-                return _MISSING
-        elif type(value) is not dict or part not in value:
-            return _MISSING
-        value = value[part]
-    return value
-
-
-def _put(target: dict[str, Any], path: Path, value: Any) -> None:
-    node: Any = target
-    for part, following in zip(path, path[1:], strict=False):
-        empty: Any = [] if isinstance(following, int) else {}
-        if isinstance(part, int):
-            while len(node) <= part:
-                node.append({})
-            node = node[part]
-        else:
-            node = node.setdefault(part, empty)
-    last = path[-1]
-    if isinstance(last, int):
-        while len(node) <= last:
-            node.append({})
-        node[last] = value
-    else:
-        node[last] = value
-
-
-def same(a: Any, b: Any) -> bool:
-    """Return whether two values are equal and of the same types all the way down
-    (``1``, ``1.0`` and ``True`` are three different values in a definition)."""
-    if type(a) is not type(b):
-        return False
-    if isinstance(a, dict):
-        return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-    if isinstance(a, list):
-        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
-    return bool(a == b)
 
 
 # --- the fields -----------------------------------------------------------------------------
@@ -623,7 +347,7 @@ def _unsection(
                 out[key] = loaded[key]
         elif key in values and key in fields and values[key] != "":
             value = fields[key][1].decode(values[key])
-            if value is not _MISSING:
+            if value is not MISSING:
                 out[key] = value
     return out
 
@@ -632,8 +356,8 @@ def to_form(data: Mapping[str, Any]) -> dict[str, Any]:
     """Return the builder's form for the data of a definition (what ``load_data`` gives)."""
     rest = {k: v for k, v in data.items() if k != "blocks"}
     study = _section(rest, STUDY_FIELDS)
-    blocks = data.get("blocks", _MISSING)
-    if blocks is _MISSING:
+    blocks = data.get("blocks", MISSING)
+    if blocks is MISSING:
         form_blocks: list[dict[str, Any]] | None = []
     elif type(blocks) is list and blocks and all(type(b) is dict for b in blocks):
         form_blocks = [_section(b, _fields_of_kind(b.get("kind"))) for b in blocks]
@@ -755,74 +479,6 @@ def _fields(template: str) -> list[str]:
         return template_fields(template)
     except ValueError:
         return []
-
-
-# --- YAML ----------------------------------------------------------------------------------
-
-
-def load_data(text: str) -> dict[str, Any]:
-    """Return the data of a YAML text, plain dicts and lists; DefinitionError (in plain words,
-    as the editor says it) when it is not YAML or not a mapping."""
-    try:
-        data = YAML(typ="safe", pure=True).load(text)
-    except MarkedYAMLError as exc:
-        line, message = explain(exc, text)
-        raise DefinitionError([Issue("", line, message)]) from None
-    except YAMLError as exc:
-        raise DefinitionError([Issue("", None, f"not valid YAML: {exc}")]) from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise DefinitionError([Issue("", 1, "the definition must be a mapping of keys")])
-    return data
-
-
-_FLOW_WIDTH = 88
-
-
-def _styled(value: Any, indent: int = 0) -> Any:
-    """Return the value in ruamel's containers, styled as the examples are written: short
-    lists and mappings of plain values on one line, texts of several lines as blocks."""
-    if isinstance(value, dict):
-        out = CommentedMap((k, _styled(v, indent + 2)) for k, v in value.items())
-        if value and all(_plain_scalar(v) for v in value.values()):
-            if len(repr(value)) + indent < _FLOW_WIDTH - 10:
-                out.fa.set_flow_style()
-        return out
-    if isinstance(value, list):
-        seq = CommentedSeq(_styled(v, indent + 2) for v in value)
-        if all(_plain_scalar(v) for v in value) and len(repr(value)) + indent < _FLOW_WIDTH - 10:
-            seq.fa.set_flow_style()
-        return seq
-    if isinstance(value, str) and "\n" in value.rstrip("\n") and _literal_ok(value):
-        return LiteralScalarString(value)
-    return value
-
-
-def _plain_scalar(value: Any) -> bool:
-    return not isinstance(value, dict | list) and not (isinstance(value, str) and "\n" in value)
-
-
-def _literal_ok(text: str) -> bool:
-    # A literal block keeps a text exactly only when no line ends in spaces or tabs and it
-    # starts with no space; other texts are written quoted.
-    return (
-        not text.startswith((" ", "\t"))
-        and all(line == line.rstrip(" \t") for line in text.split("\n"))
-        and "\t" not in text
-        and "\r" not in text
-        and not text.endswith("\n\n")
-    )
-
-
-def to_yaml(data: Mapping[str, Any]) -> str:
-    """Return the YAML of a definition's data, written as the shipped examples are."""
-    yaml = YAML(typ="rt", pure=True)
-    yaml.width = _FLOW_WIDTH
-    yaml.indent(mapping=2, sequence=4, offset=2)
-    out = io.StringIO()
-    yaml.dump(_styled(dict(data)), out)
-    return out.getvalue()
 
 
 @dataclass(frozen=True)
