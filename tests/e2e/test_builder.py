@@ -27,6 +27,7 @@ from typing import Any
 import pytest
 from playwright.sync_api import Browser, Locator, Page
 
+from app.export import verify_export
 from avlab_core.definition import load_definition
 from tests.e2e.conftest import LiveServer, answer_through_api, serve_study
 from tests.e2e.test_tutor_study import consent_and_demographics, press_start, step, wait_saved
@@ -408,28 +409,59 @@ def test_a_new_account_builds_two_studies_without_typing_yaml(
     participant.reload()
     participant.wait_for_selector("#complete", timeout=30_000)
     participant.context.close()
+    # A second participant through the same link, every item through the API once started,
+    # so that the report has listeners to compare.
+    second = browser.new_context(locale="sv-SE", bypass_csp=True).new_page()
+    second.set_default_timeout(20_000)
+    consent_and_demographics(second, open_link, keyboard=False, shots=False)
+    press_start(second, keyboard=False)
+    second.wait_for_selector("#begin")
+    answer_through_api(empty_server, re.search(r"/p/([^/?#]+)", second.url).group(1), 54)
+    second.context.close()
 
     # The report, built from the console, and the export.
     page.click("nav.tabs >> text=Monitor")
     page.wait_for_function(
-        "document.querySelector('[data-count=completed]').textContent === '1'", timeout=15_000
+        "document.querySelector('[data-count=completed]').textContent === '2'", timeout=15_000
     )
     page.click("#report-button")
     page.wait_for_selector("#report-link:not([hidden])", timeout=240_000)
     page.click("nav.tabs >> text=Data")
-    export = _zip(_download(page, "button:has-text('Download the export')"))
+    export_zip = _download(page, "button:has-text('Download the export')")
+    export = _zip(export_zip)
     people = _rows(export, "participants.csv")
     assert [(p["participant"], p["pilot"], p["status"]) for p in people] == [
-        ("P0001", "false", "completed")
+        ("P0001", "false", "completed"),
+        ("P0002", "false", "completed"),
     ]
     answers = _rows(export, "answers.csv")
     assert {(a["block"], a["trial"]) for a in answers} >= {
         ("identification", "correct-happy-sad"),
         ("preference", "angry"),
     }
-    assert sum(a["block"] == "identification" for a in answers) == 48
-    assert sum(a["block"] == "preference" for a in answers) == 3
+    assert sum(a["block"] == "identification" for a in answers) == 2 * 48
+    assert sum(a["block"] == "preference" for a in answers) == 2 * 3
     assert all(a["response"] for a in answers if a["block"] != "exit")
+    # Every file of the export is as its manifest says (rows, sizes, hashes); its definition is
+    # the one the builder wrote.
+    folder = tmp_path / "export"
+    with zipfile.ZipFile(io.BytesIO(export_zip)) as zf:
+        zf.extractall(folder)
+    (manifest,) = folder.glob("**/manifest.json")
+    assert verify_export(manifest.parent) == []
+    assert (manifest.parent / "experiment.yaml").read_text(encoding="utf-8") == text
     report = _zip(_download(page, "a:has-text('Download the report')"))
-    names = "\n".join(report)
-    assert "confusion" in names and "preference" in names, names
+    (html_name,) = [n for n in report if n.endswith("/report.html")]
+    html = report[html_name].decode("utf-8")
+    # Every section of the paper's two tests and the questionnaire, with its tables.
+    for heading in (
+        "Participants and exclusions",
+        "Confusion matrix",
+        "Context bias",
+        "Integration models",
+        "Mixed-effects models",
+        "Preference",
+        "Exit questionnaire",
+    ):
+        assert f">{heading}</h2>" in html, heading
+    assert any("confusion" in n for n in report) and any("preference" in n for n in report)
