@@ -13,7 +13,7 @@ from typing import Any
 from ruamel.yaml import YAML
 from ruamel.yaml.comments import CommentedMap, CommentedSeq
 from ruamel.yaml.error import MarkedYAMLError, YAMLError
-from ruamel.yaml.scalarstring import LiteralScalarString
+from ruamel.yaml.scalarstring import DoubleQuotedScalarString, LiteralScalarString
 
 from avlab_core.definition.errors import DefinitionError, Issue
 from avlab_core.definition.yaml_errors import explain
@@ -43,7 +43,7 @@ def _styled(value: Any, indent: int = 0) -> Any:
     """Return the value in ruamel's containers, styled as the examples are written: short
     lists and mappings of plain values on one line, texts of several lines as blocks."""
     if isinstance(value, dict):
-        out = CommentedMap((k, _styled(v, indent + 2)) for k, v in value.items())
+        out = CommentedMap((_quoted(k), _styled(v, indent + 2)) for k, v in value.items())
         if value and all(_plain_scalar(v) for v in value.values()):
             if len(repr(value)) + indent < _FLOW_WIDTH - 10:
                 out.fa.set_flow_style()
@@ -55,6 +55,14 @@ def _styled(value: Any, indent: int = 0) -> Any:
         return seq
     if isinstance(value, str) and "\n" in value.rstrip("\n") and _literal_ok(value):
         return LiteralScalarString(value)
+    return _quoted(value)
+
+
+def _quoted(value: Any) -> Any:
+    # ruamel writes a text that starts with '?' or ':' unquoted in a flow mapping ({k: ?0}),
+    # which reads back as something else or not at all: such a text is written quoted.
+    if isinstance(value, str) and value[:1] in ("?", ":"):
+        return DoubleQuotedScalarString(value)
     return value
 
 

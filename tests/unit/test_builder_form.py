@@ -188,14 +188,14 @@ _data = st.builds(
 )
 
 
-@settings(max_examples=120, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(_data)
 def test_any_data_comes_back_from_the_form_as_it_was(data: dict[str, Any]) -> None:
     back = bf.from_form(through_the_browser(bf.to_form(data)))
     assert bf.same(back, data)
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(_data)
 def test_the_yaml_written_reads_back_as_the_data(data: dict[str, Any]) -> None:
     assert bf.same(bf.load_data(bf.to_yaml(data)), data)
@@ -232,7 +232,7 @@ _form = st.builds(
 )
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(_form)
 def test_any_form_comes_back_from_its_data_as_it_was(form: dict[str, Any]) -> None:
     assert bf.to_form(bf.from_form(form)) == form
