@@ -55,6 +55,7 @@ from avlab_core.definition.schema import (
     Factor,
     Question,
     Requirements,
+    ViewingDistance,
 )
 from avlab_core.definition.spec import DefinitionSpec
 from avlab_core.definition.templates import fill, template_fields
@@ -194,6 +195,17 @@ STUDY_FIELDS: dict[str, tuple[str, Codec]] = {
                     "slow_connection",
                     "below it",
                     _choice(_options(Requirements, "slow_connection")),
+                ),
+                (
+                    ("viewing_distance", "method"),
+                    "viewing distance: method",
+                    _choice(_options(ViewingDistance, "method")),
+                ),
+                (("viewing_distance", "repetitions"), "blind-spot sweeps", WHOLE),
+                (
+                    ("viewing_distance", "video_width_deg"),
+                    "clip width (degrees of visual angle)",
+                    NUMBER,
                 ),
             )
         ),
