@@ -104,6 +104,24 @@ def test_typed_values_become_the_definition_and_blank_fields_are_left_out() -> N
     assert bf.from_form(form)["blocks"][0]["answer"]["replays"] == "two"
 
 
+def test_the_requirements_people_ask_for_are_fields_not_kept_yaml() -> None:
+    data = {
+        "requirements": {
+            "fullscreen": True,
+            "time_limit_minutes": 30,
+            "min_mbps": 2.5,
+            "slow_connection": "refuse",
+            "viewing_distance": {"method": "blind_spot", "repetitions": 3, "video_width_deg": 20.0},
+        }
+    }
+    form = through_the_browser(bf.to_form(data))
+    assert form["study"]["kept"] == {}
+    fields = form["study"]["fields"]["requirements"]
+    assert fields["viewing_distance.method"] == "blind_spot"
+    assert fields["viewing_distance.video_width_deg"] == "20.0"
+    assert bf.from_form(form) == data
+
+
 def test_a_malformed_form_is_refused_naming_the_part() -> None:
     with pytest.raises(bf.BadForm, match="blocks must be a list"):
         bf.from_form({"study": {"fields": {}, "kept": {}}, "blocks": {}})
