@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pandas as pd
-import statsmodels.api as sm
 from scipy import stats
-from statsmodels.tools.sm_exceptions import ConvergenceWarning
 
+from analysis import gee
 from analysis.errors import InsufficientDataError
 from analysis.multiple import adjust_p
 
@@ -256,15 +253,15 @@ def _following_row(
 
 
 def _fit_gee(
-    outcome: str, factors: list[str], inc: pd.DataFrame, participant: str, family
-) -> tuple[object, str]:
+    outcome: str, factors: list[str], inc: pd.DataFrame, participant: str, family: str
+) -> tuple[list[str], gee.GeeFit, str]:
     """Fit a GEE of ``outcome`` on treatment-coded ``factors``; refuse
     (InsufficientDataError) a fit that the answers cannot support.
 
-    Convergence warnings are kept as a note. A failed fit, any other warning of the fit
-    (perfect separation, overflow, the square root of a negative variance) or a standard
-    error that is not finite means the estimates are not usable: with a few answers per
-    level this is what happens, so it is reported as not computed rather than printed.
+    Returns the term names, the fit and a note (the iteration limit reached, else empty).
+    A rank-deficient design, a separated logit or a standard error that is not finite
+    means the estimates are not usable: with a few answers per level this is what happens,
+    so it is reported as not computed rather than printed.
     """
     n_clusters = inc[participant].nunique()
     if inc[participant].value_counts().max() < 2:
@@ -272,59 +269,28 @@ def _fit_gee(
             f"each of the {n_clusters} participants has one answer here: the GEE's "
             "within-participant correlation is undefined"
         )
-    endog, exog, groups = _design(inc, outcome, factors, participant)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            model = sm.GEE(
-                endog, exog, groups=groups, family=family, cov_struct=sm.cov_struct.Exchangeable()
-            )
-            del endog, exog, groups
-            result = model.fit(cov_type="bias_reduced", start_params=_independence_start(model))
-            # Standard errors are computed when first read: read them while warnings are
-            # still caught, so that a negative variance is seen here.
-            finite = bool(np.all(np.isfinite(result.bse)))
-        except (np.linalg.LinAlgError, ValueError) as exc:
-            raise InsufficientDataError(
-                f"the GEE could not be fitted to these {len(inc)} answers of {n_clusters} "
-                f"participants ({str(exc).splitlines()[0]})"
-            ) from exc
-    for w in caught:
-        if issubclass(w.category, (DeprecationWarning, FutureWarning)):
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    # Anything else the fit warns about (perfect separation, overflow, a negative variance)
-    # makes its estimates unusable; a convergence warning only qualifies them.
-    numeric = sorted(
-        {
-            str(w.message).splitlines()[0]
-            for w in caught
-            if not issubclass(w.category, (ConvergenceWarning, DeprecationWarning, FutureWarning))
-        }
-    )
-    if numeric or not finite:
+    y, pattern, design, names, cluster = _design(inc, outcome, factors, participant)
+    try:
+        result = gee.fit(y, pattern, cluster, design, family)
+    except InsufficientDataError as exc:
         raise InsufficientDataError(
             f"the GEE is degenerate on these {len(inc)} answers of {n_clusters} participants "
-            f"({'; '.join(numeric) or 'standard errors not finite'})"
-        )
-    notes = sorted(
-        {
-            str(w.message).splitlines()[0]
-            for w in caught
-            if issubclass(w.category, ConvergenceWarning)
-        }
-    )
-    return result, "; ".join(notes)
+            f"({exc})"
+        ) from exc
+    note = "" if result.converged else "Iteration limit reached prior to convergence"
+    return names, result, note
 
 
 def _design(
     data: pd.DataFrame, outcome: str, factors: list[str], participant: str
-) -> tuple[pd.Series, pd.DataFrame, np.ndarray]:
-    """Return the outcome, the design and the clusters as ``outcome ~ C(f) + ...`` gives them.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str], np.ndarray]:
+    """Return the outcome, each answer's covariate pattern, the patterns' design, the term
+    names and each answer's cluster, as ``outcome ~ C(f) + ...`` would code them.
 
     As patsy codes them: rows with a missing value dropped, treatment coding against each
     factor's first level (its first category, else the first in sorted order), columns
-    ``Intercept`` and ``C(f)[T.level]``; built from the level codes instead, because
-    patsy's design and the copies statsmodels keeps of it held 210 MB for 680,000 answers.
+    ``Intercept`` and ``C(f)[T.level]``; but one design row per combination of levels
+    present, not per answer (:mod:`analysis.gee` fits from per-cluster sums).
     """
     coded: list[tuple[np.ndarray, int]] = []
     names = ["Intercept"]
@@ -341,44 +307,22 @@ def _design(
     complete = data[outcome].notna().to_numpy().copy()
     for code, _ in coded:
         complete &= code >= 0
-    exog = np.zeros((int(complete.sum()), len(names)))
-    exog[:, 0] = 1.0
-    first = 1  # the factor's first dummy column
+    key = np.zeros(int(complete.sum()), dtype=np.int64)
     for code, n_levels in coded:
-        kept = code[complete]
-        rows = np.flatnonzero(kept > 0)
-        exog[rows, first + kept[rows] - 1] = 1.0
-        first += n_levels - 1
-    endog = pd.Series(data[outcome].to_numpy(float)[complete], name=outcome)
-    groups = data[participant].to_numpy()[complete]
-    return endog, pd.DataFrame(exog, columns=names, copy=False), groups
-
-
-def _independence_start(model) -> np.ndarray | None:
-    """Return the GEE's starting values: the independence GLM, as statsmodels starts from.
-
-    Fitted on the distinct (covariates, outcome) rows, each weighted by how often it occurs,
-    which gives the GLM on every row (the covariates here are factors: a few dozen distinct
-    rows) without the SVD of the whole design that statsmodels' own start computes (600 MB
-    of a 1.1 GB peak for a million answers). None (statsmodels' own start) when the rows are
-    too varied to key in 62 bits.
-    """
-    key = np.zeros(len(model.endog), dtype=np.int64)
-    span = 1
-    for column in [*np.asarray(model.exog).T, np.asarray(model.endog)]:
-        values, codes = np.unique(column, return_inverse=True)
-        span *= len(values)
-        if span > 2**62:
-            return None
-        key = key * len(values) + codes.reshape(-1)
-    _, first, counts = np.unique(key, return_index=True, return_counts=True)
-    glm = sm.GLM(
-        np.asarray(model.endog)[first],
-        np.asarray(model.exog)[first],
-        family=model.family,
-        freq_weights=counts,
-    )
-    return glm.fit().params
+        key = key * n_levels + code[complete]
+    combos, pattern = np.unique(key, return_inverse=True)
+    design = np.zeros((len(combos), len(names)))
+    design[:, 0] = 1.0
+    first = len(names)  # decode the key from its last factor: the columns run backwards
+    for _code, n_levels in reversed(coded):
+        first -= n_levels - 1
+        level = combos % n_levels
+        combos = combos // n_levels
+        rows = np.flatnonzero(level > 0)
+        design[rows, first + level[rows] - 1] = 1.0
+    y = data[outcome].to_numpy(float)[complete]
+    cluster = pd.factorize(data[participant].to_numpy()[complete])[0]
+    return y, pattern.reshape(-1), design, names, cluster
 
 
 def gee_mean_score(inc: pd.DataFrame, *, participant: str = "participant") -> dict:
@@ -411,17 +355,17 @@ def gee_mean_score(inc: pd.DataFrame, *, participant: str = "participant") -> di
     if data["score"].nunique() < 2:
         return unfitted | {"method": "GEE not fitted: every answer has the same score"}
     try:
-        result, note = _fit_gee("score", [], data, "cluster", sm.families.Gaussian())
+        _, result, note = _fit_gee("score", [], data, "cluster", "gaussian")
     except InsufficientDataError as exc:
         return unfitted | {"method": f"GEE not fitted: {exc}"}
-    estimate, se = float(result.params.iloc[0]), float(result.bse.iloc[0])
+    estimate, se = float(result.params[0]), float(result.bse[0])
     return {
         "D": estimate,
         "D_t_low": estimate - 1.959964 * se,
         "D_t_high": estimate + 1.959964 * se,
         "D_boot_low": np.nan,
         "D_boot_high": np.nan,
-        "p": float(result.pvalues.iloc[0]),
+        "p": float(result.p[0]),
         "method": "GEE, exchangeable, bias-reduced SE" + (f" ({note})" if note else ""),
     }
 
@@ -474,15 +418,9 @@ def following_gee(
             + ("follows" if data["follow_visual"].iloc[0] else "does not follow")
             + " the face: the logit has no finite estimate"
         )
-    result, note = _fit_gee("follow_visual", factors, data, "cluster", sm.families.Binomial())
+    names, result, note = _fit_gee("follow_visual", factors, data, "cluster", "binomial")
     out = pd.DataFrame(
-        {
-            "term": result.params.index,
-            "estimate": result.params.to_numpy(),
-            "se": result.bse.to_numpy(),
-            "z": result.tvalues.to_numpy(),
-            "p": result.pvalues.to_numpy(),
-        }
+        {"term": names, "estimate": result.params, "se": result.bse, "z": result.z, "p": result.p}
     )
     out["odds_ratio"] = np.exp(out["estimate"])
     out["term"] = (
