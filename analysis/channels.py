@@ -7,6 +7,7 @@ import pandas as pd
 from scipy import stats
 
 from analysis import gee
+from analysis.coding import same_text, text_of
 from analysis.errors import InsufficientDataError
 from analysis.multiple import adjust_p
 
@@ -28,13 +29,14 @@ def incongruent_answers(df: pd.DataFrame, *, audio: str, visual: str) -> pd.Data
         The incongruent rows with added 0/1 columns ``follow_visual``, ``follow_audio``,
         ``follow_neither`` and ``score`` (+1 face, -1 voice, 0 neither).
     """
-    a = df[audio].astype(str)
-    v = df[visual].astype(str)
-    inc = df.loc[a != v].copy()
-    resp = inc["response"].astype(str)
+    # Compared as text (a missing value spelt "nan"), on category codes: no string per answer.
+    a, v = text_of(df[audio]), text_of(df[visual])
+    incongruent = ~same_text(a, v).to_numpy()
+    inc = df.loc[incongruent].copy()
+    resp = text_of(inc["response"])
     # 0/1 and -1/0/1 in a byte each: with a million answers, int64 took 22 MB here.
-    inc["follow_visual"] = (resp == v[inc.index]).astype(np.int8)
-    inc["follow_audio"] = (resp == a[inc.index]).astype(np.int8)
+    inc["follow_visual"] = same_text(resp, v.loc[incongruent]).to_numpy().astype(np.int8)
+    inc["follow_audio"] = same_text(resp, a.loc[incongruent]).to_numpy().astype(np.int8)
     inc["follow_neither"] = 1 - inc["follow_visual"] - inc["follow_audio"]
     inc["score"] = inc["follow_visual"] - inc["follow_audio"]
     return inc
@@ -321,7 +323,9 @@ def _design(
         rows = np.flatnonzero(level > 0)
         design[rows, first + level[rows] - 1] = 1.0
     y = data[outcome].to_numpy(float)[complete]
-    cluster = pd.factorize(data[participant].to_numpy()[complete])[0]
+    # Factorized as a column (a categorical's codes), not as 680,000 objects.
+    cluster = pd.factorize(data[participant])[0][complete]
+    cluster = pd.factorize(cluster)[0]  # from 0, without the clusters of incomplete rows
     return y, pattern.reshape(-1), design, names, cluster
 
 

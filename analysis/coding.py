@@ -130,3 +130,28 @@ def count_cells(codes: Sequence[np.ndarray], sizes: Sequence[int]) -> np.ndarray
         flat *= size
         flat += code
     return np.bincount(flat, minlength=int(np.prod(sizes))).reshape(tuple(sizes))
+
+
+def text_of(values: pd.Series) -> pd.Series:
+    """Return ``values`` as their text (``astype(str)``'s spelling), categorical when they are."""
+    if not isinstance(values.dtype, pd.CategoricalDtype):
+        return values.astype(str)
+    text = values.cat.rename_categories([str(c) for c in values.cat.categories])
+    if text.isna().any():  # astype(str) spells a missing value "nan"
+        if "nan" not in text.cat.categories:
+            text = text.cat.add_categories(["nan"])
+        text = text.fillna("nan")
+    return text.cat.as_unordered()
+
+
+def same_text(a: pd.Series, b: pd.Series) -> pd.Series:
+    """Return where two text columns hold the same text (categoricals of any categories)."""
+    if isinstance(a.dtype, pd.CategoricalDtype) and isinstance(b.dtype, pd.CategoricalDtype):
+        # Compare the codes of one set of categories: no string per answer.
+        shared = pd.Index(a.cat.categories).union(pd.Index(b.cat.categories))
+        return pd.Series(
+            a.cat.set_categories(shared).cat.codes.to_numpy()
+            == b.cat.set_categories(shared).cat.codes.to_numpy(),
+            index=a.index,
+        )
+    return a.astype(str) == b.astype(str)

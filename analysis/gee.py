@@ -33,25 +33,28 @@ SEPARATION_EPS = 1e-8
 
 @dataclass(frozen=True)
 class Cells:
-    """Answers summed per (cluster, pattern): ``cluster`` and ``pattern`` codes of each cell,
-    its answer count ``n``, sum of y ``sy`` and sum of y squared ``syy``, sorted by cluster."""
+    """Answers summed per (cluster, pattern) cell, as clusters x patterns sparse matrices of
+    the answer count ``n``, the sum of y ``sy`` and of y squared ``syy`` (one sparsity
+    pattern): every sum the fit needs is one of these times a vector of the patterns."""
 
-    cluster: np.ndarray
-    pattern: np.ndarray
-    n: np.ndarray
-    sy: np.ndarray
-    syy: np.ndarray
-    n_clusters: int
-    n_patterns: int
+    n: sparse.csr_matrix
+    sy: sparse.csr_matrix
+    syy: sparse.csr_matrix
 
-    def matrix(self, values: np.ndarray) -> sparse.csr_matrix:
-        """Return ``values`` (one per cell) as a clusters x patterns sparse matrix."""
-        indptr = np.concatenate(
-            [[0], np.cumsum(np.bincount(self.cluster, minlength=self.n_clusters))]
-        )
-        return sparse.csr_matrix(
-            (values, self.pattern, indptr), shape=(self.n_clusters, self.n_patterns)
-        )
+    @property
+    def n_clusters(self) -> int:
+        """The number of clusters (rows)."""
+        return self.n.shape[0]
+
+    @property
+    def pattern_n(self) -> np.ndarray:
+        """The number of answers of each pattern."""
+        return np.asarray(self.n.sum(axis=0)).reshape(-1)
+
+    @property
+    def pattern_sy(self) -> np.ndarray:
+        """The sum of y over each pattern's answers."""
+        return np.asarray(self.sy.sum(axis=0)).reshape(-1)
 
 
 @dataclass(frozen=True)
@@ -85,20 +88,27 @@ def cells_of(y: np.ndarray, pattern: np.ndarray, cluster: np.ndarray) -> Cells:
     pattern, cluster : ndarray
         Integer codes from 0 of each answer's covariate pattern and cluster.
     """
-    pattern = np.asarray(pattern, dtype=np.int64)
-    cluster = np.asarray(cluster, dtype=np.int64)
-    n_patterns = int(pattern.max()) + 1
-    keys, cell = np.unique(cluster * n_patterns + pattern, return_inverse=True)
-    cell = cell.reshape(-1)
-    y = np.asarray(y, dtype=float)
+    n_patterns = int(np.max(pattern)) + 1
+    n_clusters = int(np.max(cluster)) + 1
+    key = np.asarray(cluster, dtype=np.int64) * n_patterns + pattern
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    starts = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+    y = np.asarray(y, dtype=float)[order]
+    del order
+    cell_cluster = key[starts] // n_patterns
+    indices = (key[starts] % n_patterns).astype(np.int32)
+    indptr = np.searchsorted(cell_cluster, np.arange(n_clusters + 1)).astype(np.int32)
+    counts = np.diff(np.append(starts, len(key))).astype(float)
+    shape = (n_clusters, n_patterns)
+
+    def matrix(values: np.ndarray) -> sparse.csr_matrix:
+        return sparse.csr_matrix((values, indices, indptr), shape=shape)
+
     return Cells(
-        cluster=keys // n_patterns,
-        pattern=keys % n_patterns,
-        n=np.bincount(cell, minlength=len(keys)).astype(float),
-        sy=np.bincount(cell, weights=y, minlength=len(keys)),
-        syy=np.bincount(cell, weights=y * y, minlength=len(keys)),
-        n_clusters=int(cluster.max()) + 1,
-        n_patterns=n_patterns,
+        n=matrix(counts),
+        sy=matrix(np.add.reduceat(y, starts)),
+        syy=matrix(np.add.reduceat(y * y, starts)),
     )
 
 
@@ -118,9 +128,8 @@ def _independence_fit(cells: Cells, design: np.ndarray, family: str) -> np.ndarr
     Iteratively reweighted least squares on the pattern totals, which is the GLM on every
     answer when the covariates are the patterns'.
     """
-    n = np.bincount(cells.pattern, weights=cells.n, minlength=cells.n_patterns)
-    sy = np.bincount(cells.pattern, weights=cells.sy, minlength=cells.n_patterns)
-    ybar = sy / n
+    n = cells.pattern_n
+    ybar = cells.pattern_sy / n
     if family == "gaussian":
         eta = ybar
     else:  # statsmodels' start for the binomial, (y + 1/2) / 2, averaged over the pattern
@@ -141,25 +150,22 @@ def _independence_fit(cells: Cells, design: np.ndarray, family: str) -> np.ndarr
 
 
 def _cluster_sums(cells: Cells, design: np.ndarray, family: str, params: np.ndarray) -> dict:
-    """Per-cluster sums of the Pearson residuals and of the mean derivatives at ``params``."""
+    """Per-cluster sums of the Pearson residuals and of the mean derivatives at ``params``.
+
+    Each is a cells matrix times a vector (or matrix) of the patterns: nothing per answer.
+    """
     mu, deriv, sd = _mean(family, design @ params)
-    m, g, s = mu[cells.pattern], deriv[cells.pattern], sd[cells.pattern]
-    resid = cells.sy - cells.n * m  # the cell's sum of y - mu
-    size = np.bincount(cells.cluster, weights=cells.n, minlength=cells.n_clusters)
-    pearson = np.bincount(cells.cluster, weights=resid / s, minlength=cells.n_clusters)
-    squares = np.bincount(
-        cells.cluster,
-        weights=(cells.syy - 2 * m * cells.sy + cells.n * m * m) / (s * s),
-        minlength=cells.n_clusters,
-    )
     return {
-        "size": size,
-        "pearson": pearson,  # sum of (y - mu) / sd
-        "squares": squares,  # sum of ((y - mu) / sd)^2
+        "size": np.asarray(cells.n.sum(axis=1)).reshape(-1),
+        # sum of (y - mu) / sd
+        "pearson": cells.sy @ (1 / sd) - cells.n @ (mu / sd),
+        # sum of ((y - mu) / sd)^2
+        "squares": cells.syy @ (1 / sd**2) - cells.sy @ (2 * mu / sd**2) + cells.n @ (mu / sd) ** 2,
         # sum of D / sd (D = x d mu/d eta) and of D (y - mu) / sd^2, clusters x p
-        "d_sd": cells.matrix(cells.n * g / s) @ design,
-        "d_resid": cells.matrix(resid * g / (s * s)) @ design,
-        # pattern weights of sum of D D' / sd^2: n (d mu/d eta)^2 / sd^2 per cell
+        "d_sd": cells.n @ (design * (deriv / sd)[:, None]),
+        "d_resid": cells.sy @ (design * (deriv / sd**2)[:, None])
+        - cells.n @ (design * (deriv * mu / sd**2)[:, None]),
+        # pattern weights of sum of D D' / sd^2
         "dd_weight": (deriv / sd) ** 2,
     }
 
@@ -181,8 +187,7 @@ def _score_and_information(
     # R^-1 = I / (1 - r) - c J with c = r / ((1 - r) (1 + r (k - 1))) for a cluster of k.
     c = dep / (1 - dep) / (1 + dep * (sums["size"] - 1))
     scores = sums["d_resid"] / (1 - dep) - (c * sums["pearson"])[:, None] * sums["d_sd"]
-    pattern_n = np.bincount(cells.pattern, weights=cells.n, minlength=cells.n_patterns)
-    information = (design.T * (pattern_n * sums["dd_weight"])) @ design / (1 - dep) - (
+    information = (design.T * (cells.pattern_n * sums["dd_weight"])) @ design / (1 - dep) - (
         sums["d_sd"].T * c
     ) @ sums["d_sd"]
     return scores, scores.sum(axis=0), information, c
@@ -199,7 +204,7 @@ def _bias_reduced_cov(
     where B_i = D_i' V_i^-1 D_i, and no cluster's n_i x n_i matrix is formed.
     """
     scores, _, information, c = _score_and_information(cells, design, sums, dep)
-    weighted = cells.matrix(cells.n * sums["dd_weight"][cells.pattern])  # clusters x patterns
+    weighted = cells.n @ sparse.diags(sums["dd_weight"])  # clusters x patterns, csr
     n_params = design.shape[1]
     cov = np.zeros((n_params, n_params))
     for start in range(0, cells.n_clusters, chunk):

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis.coding import same_text, text_of
 from analysis.errors import InsufficientDataError
 
 # The Rscript to run: a name looked up on PATH or a path (tests point it at nothing).
@@ -102,24 +103,27 @@ def model_data(
         Answers without a response (timed out) are left out of every model.
     """
     answered = answers.loc[answers["response"].notna() & answers["response"].astype(str).ne("")]
+    # Categoricals of the text, not strings: a string column of a million answers is 60 MB,
+    # a categorical 1 to 2 MB, and the CSV R reads is the same text.
     base = pd.DataFrame(
         {
-            "participant": answered["participant"].astype(str),
-            "item": answered[item].astype(str),
-            "audio": answered[audio].astype(str),
-            "visual": answered[visual].astype(str),
+            "participant": text_of(answered["participant"]),
+            "item": text_of(answered[item]),
+            "audio": text_of(answered[audio]),
+            "visual": text_of(answered[visual]),
         }
     )
-    response = answered["response"].astype(str)
-    correct = (response == answered[intended].astype(str)).astype(int)
+    response = text_of(answered["response"])
+    correct = same_text(response, text_of(answered[intended])).astype(int)
     parts = [base.assign(model="correct", y=correct)]
-    incongruent = base["audio"] != base["visual"]
-    follows_voice = (response[incongruent] == base.loc[incongruent, "audio"]).astype(int)
+    incongruent = ~same_text(base["audio"], base["visual"])
+    follows_voice = same_text(response[incongruent], base.loc[incongruent, "audio"]).astype(int)
     parts.append(base.loc[incongruent].assign(model="dominance", y=follows_voice))
     rt = pd.to_numeric(answered["rt_ms"], errors="coerce")
     timed = correct.astype(bool) & rt.gt(0)
     parts.append(base.loc[timed].assign(model="log_rt", y=np.log(rt[timed])))
     out = pd.concat(parts, ignore_index=True)
+    out["model"] = out["model"].astype("category")
     return out[["model", "y", "participant", "item", "audio", "visual"]]
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import html
 import math
 import re
+from collections.abc import Iterator
 
 import numpy as np
 import pandas as pd
@@ -111,6 +112,23 @@ def _is_number(values: pd.Series) -> bool:
     return pd.api.types.is_numeric_dtype(values) and not pd.api.types.is_bool_dtype(values)
 
 
+def _formatted_rows(df: pd.DataFrame, chunk: int = 10_000) -> Iterator[tuple[str, ...]]:
+    """Yield the rows of :func:`format_frame` a chunk at a time: a table of 226,000 rows
+    (channel following per participant of a million answers) formatted at once held 120 MB
+    of strings."""
+    for start in range(0, len(df), chunk):
+        yield from format_frame(df.iloc[start : start + chunk]).itertuples(index=False)
+
+
+def markdown_lines(df: pd.DataFrame) -> Iterator[str]:
+    """Yield the lines of :func:`to_markdown`, each ending in a newline (to write a file)."""
+    columns = [str(c) for c in df.columns]
+    yield "| " + " | ".join(columns) + " |\n"
+    yield "| " + " | ".join("---" for _ in columns) + " |\n"
+    for row in _formatted_rows(df):
+        yield "| " + " | ".join(c.replace("|", r"\|") for c in row) + " |\n"
+
+
 def to_markdown(df: pd.DataFrame) -> str:
     """Render a frame as a GitHub-flavoured Markdown table (formatted by :func:`format_frame`).
 
@@ -122,12 +140,7 @@ def to_markdown(df: pd.DataFrame) -> str:
     -------
     str
     """
-    shown = format_frame(df)
-    cells = [[c.replace("|", r"\|") for c in row] for row in shown.itertuples(index=False)]
-    header = "| " + " | ".join(shown.columns) + " |"
-    rule = "| " + " | ".join("---" for _ in shown.columns) + " |"
-    body = ["| " + " | ".join(row) + " |" for row in cells]
-    return "\n".join([header, rule, *body]) + "\n"
+    return "".join(markdown_lines(df))
 
 
 def _latex_escape(text: str) -> str:
@@ -135,6 +148,27 @@ def _latex_escape(text: str) -> str:
     pieces = BOLD.split(text)
     escaped = ["".join(LATEX_SPECIALS.get(ch, ch) for ch in piece) for piece in pieces]
     return "".join(rf"\textbf{{{p}}}" if i % 2 else p for i, p in enumerate(escaped))
+
+
+def latex_lines(df: pd.DataFrame, *, caption: str = "", label: str = "") -> Iterator[str]:
+    """Yield the lines of :func:`to_latex`, each ending in a newline (to write a file)."""
+    align = "".join("r" if _is_number(df[c]) else "l" for c in df.columns)
+    lines = [r"\begin{table}[ht]", r"\centering"]
+    if caption:
+        lines.append(rf"\caption{{{_latex_escape(caption)}}}")
+    if label:
+        lines.append(rf"\label{{{label}}}")
+    lines += [
+        rf"\begin{{tabular}}{{{align}}}",
+        r"\toprule",
+        " & ".join(_latex_escape(str(c)) for c in df.columns) + r" \\",
+        r"\midrule",
+    ]
+    for line in lines:
+        yield line + "\n"
+    for row in _formatted_rows(df):
+        yield " & ".join(_latex_escape(c) for c in row) + r" \\" + "\n"
+    yield r"\bottomrule" + "\n" + r"\end{tabular}" + "\n" + r"\end{table}" + "\n"
 
 
 def to_latex(df: pd.DataFrame, *, caption: str = "", label: str = "") -> str:
@@ -149,24 +183,7 @@ def to_latex(df: pd.DataFrame, *, caption: str = "", label: str = "") -> str:
     -------
     str
     """
-    shown = format_frame(df)
-    align = "".join("r" if _is_number(df[c]) else "l" for c in df.columns)
-    lines = [r"\begin{table}[ht]", r"\centering"]
-    if caption:
-        lines.append(rf"\caption{{{_latex_escape(caption)}}}")
-    if label:
-        lines.append(rf"\label{{{label}}}")
-    lines += [
-        rf"\begin{{tabular}}{{{align}}}",
-        r"\toprule",
-        " & ".join(_latex_escape(c) for c in shown.columns) + r" \\",
-        r"\midrule",
-    ]
-    lines += [
-        " & ".join(_latex_escape(c) for c in row) + r" \\" for row in shown.itertuples(index=False)
-    ]
-    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
-    return "\n".join(lines) + "\n"
+    return "".join(latex_lines(df, caption=caption, label=label))
 
 
 def to_html(df: pd.DataFrame, *, caption: str = "") -> str:

@@ -32,15 +32,35 @@ str_json <- function(x) {
   paste0("\"", x, "\"")
 }
 
-fit_one <- function(formula, family, d) {
+# The optimiser: bobyqa with room for 2e5 evaluations (lme4's FAQ for fits that stop at the
+# default limit). `derivs`: lme4's finite-difference gradient and Hessian at the optimum,
+# about 2 p^2 deviance evaluations for p parameters (648 for p = 18, more than half of a fit of
+# 100,000 answers): computed for the reported models (their convergence check and standard
+# errors are lme4's), not for the models of the likelihood-ratio tests, of which only the
+# log-likelihood is read.
+control_of <- function(family, derivs) {
+  if (family == "binomial") {
+    glmerControl(optimizer = "bobyqa", optCtrl = list(maxfun = 2e5), calc.derivs = derivs)
+  } else {
+    lmerControl(optimizer = "bobyqa", optCtrl = list(maxfun = 2e5), calc.derivs = derivs)
+  }
+}
+
+# A warning of the optimiser or of lme4's convergence check; "boundary (singular) fit" is not
+# one (a variance estimated at 0 is reported in `singular`).
+convergence_trouble <- function(messages) {
+  grepl("converge|gradient|Hessian|eigenvalue|maxfun|failure", messages, ignore.case = TRUE)
+}
+
+fit_once <- function(formula, family, d, derivs, start) {
   messages <- character(0)
   fit <- withCallingHandlers(
     if (family == "binomial") {
-      glmer(formula, data = d, family = binomial,
-            control = glmerControl(optimizer = "bobyqa", optCtrl = list(maxfun = 2e5)))
+      glmer(formula, data = d, family = binomial, control = control_of(family, derivs),
+            start = start)
     } else {
-      lmer(formula, data = d, REML = FALSE,
-           control = lmerControl(optimizer = "bobyqa", optCtrl = list(maxfun = 2e5)))
+      lmer(formula, data = d, REML = FALSE, control = control_of(family, derivs),
+           start = start)
     },
     warning = function(w) {
       messages <<- c(messages, conditionMessage(w))
@@ -51,16 +71,54 @@ fit_one <- function(formula, family, d) {
       invokeRestart("muffleMessage")
     }
   )
-  conv <- fit@optinfo$conv$lme4$messages
-  list(fit = fit, messages = unique(c(messages, conv)),
-       converged = length(fit@optinfo$conv$lme4$messages) == 0 &&
-         !any(grepl("converge", messages, ignore.case = TRUE)))
+  messages <- unique(c(messages, fit@optinfo$conv$lme4$messages))
+  list(fit = fit, messages = messages,
+       converged = fit@optinfo$conv$opt == 0 && !any(convergence_trouble(messages)))
+}
+
+# The starting values of a fit from another fit of the same data: its variance parameters and
+# the estimates of the fixed effects both models have (lme4's FAQ: restart from the fit).
+start_from <- function(formula, family, d, other) {
+  if (is.null(other)) return(NULL)
+  names <- colnames(model.matrix(nobars(formula), d))
+  beta <- setNames(rep(0, length(names)), names)
+  shared <- intersect(names, names(fixef(other)))
+  beta[shared] <- fixef(other)[shared]
+  if (family == "binomial") list(theta = getME(other, "theta"), fixef = beta)
+  else list(theta = getME(other, "theta"))
+}
+
+# Fit once; a fit with a convergence warning is restarted once from its own estimates, and
+# its convergence is then the restart's (the messages say so).
+fit_one <- function(formula, family, d, derivs = TRUE, from = NULL) {
+  one <- fit_once(formula, family, d, derivs, start_from(formula, family, d, from))
+  if (!one$converged) {
+    again <- fit_once(formula, family, d, derivs, start_from(formula, family, d, one$fit))
+    again$messages <- c(paste("first fit:", one$messages),
+                        "restarted from its own estimates", again$messages)
+    one <- again
+  }
+  one
 }
 
 # Type II: term T is tested in the model without every term that contains T (other than T).
+# Each distinct model is fitted once (the additive model serves both main effects and the
+# interaction), starting from the full model's estimates, without the derivatives.
 lrt_of <- function(formula, family, d, full) {
   fixed <- attr(terms(nobars(formula)), "term.labels")
   parts <- strsplit(fixed, ":", fixed = TRUE)
+  fits <- list()
+  fitted <- function(f) {
+    key <- paste(deparse(f), collapse = " ")
+    if (is.null(fits[[key]])) {
+      fits[[key]] <<- fit_one(f, family, d, derivs = FALSE, from = full$fit)
+      trouble <- fits[[key]]$messages[convergence_trouble(fits[[key]]$messages)]
+      if (length(trouble)) notes <<- c(notes, paste0("LRT fit of ", key, ": ", trouble))
+    }
+    fits[[key]]
+  }
+  notes <- character(0)
+  fits[[paste(deparse(formula), collapse = " ")]] <- full
   out <- list()
   for (i in seq_along(fixed)) {
     containing <- fixed[vapply(parts, function(p) all(parts[[i]] %in% p) &&
@@ -68,14 +126,15 @@ lrt_of <- function(formula, family, d, full) {
     base_f <- formula
     for (t in containing) base_f <- update(base_f, as.formula(paste(". ~ . -", t)))
     reduced_f <- update(base_f, as.formula(paste(". ~ . -", fixed[i])))
-    base <- if (length(containing) == 0) full else fit_one(base_f, family, d)$fit
-    reduced <- fit_one(reduced_f, family, d)$fit
-    chisq <- as.numeric(2 * (logLik(base) - logLik(reduced)))
-    df <- attr(logLik(base), "df") - attr(logLik(reduced), "df")
-    out[[fixed[i]]] <- c(chisq = max(chisq, 0), df = df,
-                         p = pchisq(max(chisq, 0), df, lower.tail = FALSE))
+    base <- fitted(base_f)
+    reduced <- fitted(reduced_f)
+    chisq <- as.numeric(2 * (logLik(base$fit) - logLik(reduced$fit)))
+    df <- attr(logLik(base$fit), "df") - attr(logLik(reduced$fit), "df")
+    out[[fixed[i]]] <- list(chisq = max(chisq, 0), df = df,
+                            p = pchisq(max(chisq, 0), df, lower.tail = FALSE),
+                            converged = base$converged && reduced$converged)
   }
-  out
+  list(tests = out, notes = notes)
 }
 
 rows <- list()
@@ -113,11 +172,14 @@ for (k in seq_len(nrow(spec))) {
             estimate = vc$sdcor[j], se = NA, ci_low = NA, ci_high = NA, z_or_t = NA, p = NA,
             lrt_chisq = NA, lrt_df = NA, lrt_p = NA, common = common)
   }
-  tests <- lrt_of(formula, family, d, fit)
+  lrt <- lrt_of(formula, family, d, one)
+  tests <- lrt$tests
+  one$messages <- c(one$messages, lrt$notes)
   for (t in names(tests)) {
     add_row(model = name, term = paste0("LRT ", t), estimate = NA, se = NA, ci_low = NA,
             ci_high = NA, z_or_t = NA, p = NA, lrt_chisq = tests[[t]][["chisq"]],
-            lrt_df = tests[[t]][["df"]], lrt_p = tests[[t]][["p"]], common = common)
+            lrt_df = tests[[t]][["df"]], lrt_p = tests[[t]][["p"]],
+            common = modifyList(common, list(converged = tests[[t]][["converged"]])))
   }
   model_json <- c(model_json, paste0(
     str_json(name), ": {\"messages\": [",

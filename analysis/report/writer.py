@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 import pandas as pd
 
 from analysis.errors import InsufficientDataError
-from analysis.tables import to_html, to_latex, to_markdown
+from analysis.tables import latex_lines, markdown_lines, to_html
 
 # A command-line flag and its argument ("--audio-factor NAME"): kept on one line, since a
 # browser otherwise breaks "--" across lines and the reader copies "-" and "-audio-factor".
@@ -124,14 +124,16 @@ class Writer:
         tables = self.out_dir / "tables"
         tables.mkdir(parents=True, exist_ok=True)
         shown = df if display is None else display
-        targets = {
-            tables / f"{name}.csv": df.to_csv(index=False, lineterminator="\n"),
-            tables / f"{name}.md": f"{caption}\n\n{to_markdown(shown)}",
-            tables / f"{name}.tex": to_latex(shown, caption=caption, label=f"tab:{name}"),
-        }
-        for path, text in targets.items():
-            path.write_text(text, encoding="utf-8")
-            self.written.append(path)
+        # Each file written as it is formatted: the three texts of a table of 226,000 rows
+        # (and its formatted cells) held at once were 200 MB.
+        csv, md, tex = (tables / f"{name}.{ext}" for ext in ("csv", "md", "tex"))
+        df.to_csv(csv, index=False, lineterminator="\n", encoding="utf-8")
+        with md.open("w", encoding="utf-8") as out:
+            out.write(f"{caption}\n\n")
+            out.writelines(markdown_lines(shown))
+        with tex.open("w", encoding="utf-8") as out:
+            out.writelines(latex_lines(shown, caption=caption, label=f"tab:{name}"))
+        self.written += [csv, md, tex]
         if show:
             links = " ".join(
                 f'<a href="tables/{name}.{ext}">{ext}</a>' for ext in ("csv", "md", "tex")

@@ -10,6 +10,7 @@ from analysis import channels, plots
 from analysis import compare as comparing
 from analysis.report.inputs import Inputs, Runs
 from analysis.report.writer import Writer, drawn
+from analysis.roles import Roles
 
 HEADING = "Incongruent stimuli"
 OUTPUTS = (
@@ -43,7 +44,7 @@ def write(writer: Writer, inp: Inputs) -> None:
         "design has no unimodal baseline, so dominance is relative to how expressive "
         "each channel of this talking head is.",
     )
-    inc = channels.incongruent_answers(fc, audio=roles.audio, visual=roles.visual)
+    inc = _incongruent(fc, roles)
     if inc.empty:
         for kind, name, caption in OUTPUTS:
             if kind == "table" or writer.figures:
@@ -91,7 +92,10 @@ def write(writer: Writer, inp: Inputs) -> None:
         "Channel following per incongruent pair.",
     )
     cm = inp.cm
-    present = set(zip(inc[roles.audio].astype(str), inc[roles.visual].astype(str), strict=True))
+    stimuli = inc[[roles.audio, roles.visual]].drop_duplicates()
+    present = set(
+        zip(stimuli[roles.audio].astype(str), stimuli[roles.visual].astype(str), strict=True)
+    )
     pairs = [p for p in dict.fromkeys(zip(cm["audio"], cm["visual"], strict=True)) if p in present]
     for figure, face, voice in PAPER_PAIRS:
         if (voice, face) in present:
@@ -114,6 +118,17 @@ def write(writer: Writer, inp: Inputs) -> None:
         "Response distribution of every incongruent stimulus (the paper's Figures "
         "7a and 7b are face sad / voice happy and face happy / voice sad).",
     )
+
+
+def _incongruent(fc: pd.DataFrame, roles: Roles) -> pd.DataFrame:
+    """Return the incongruent answers with only the columns this section reads.
+
+    The whole row of 680,000 answers of a million was 57 MB and its copy on the way 140 MB;
+    these columns are a few bytes an answer.
+    """
+    columns = ["participant", roles.audio, roles.visual, roles.context, "response"]
+    kept = list(dict.fromkeys(c for c in columns if c is not None))
+    return channels.incongruent_answers(fc[kept], audio=roles.audio, visual=roles.visual)
 
 
 def _notes(writer: Writer, following: pd.DataFrame | None, n_people: int) -> None:
@@ -168,7 +183,7 @@ def compare(writer: Writer, runs: Runs) -> None:
         return
 
     def per_participant(inp: Inputs) -> pd.DataFrame:
-        inc = channels.incongruent_answers(inp.fc, audio=roles.audio, visual=roles.visual)
+        inc = _incongruent(inp.fc, roles)
         by_pair = channels.following_by_participant(inc, audio=roles.audio, visual=roles.visual)
         means = inc.groupby("participant")[["follow_visual", "follow_audio"]].mean()
         overall = pd.DataFrame(
