@@ -45,7 +45,12 @@ def judge_answers(
 
 
 def apply_exclusions(
-    answers: pd.DataFrame, rules: list[str], *, excluded: str = "excluded"
+    answers: pd.DataFrame,
+    rules: list[str],
+    *,
+    excluded: str = "excluded",
+    rows: pd.Series | None = None,
+    columns: list[str] | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Drop answers whose ``excluded`` column names a rule, and count them per rule.
 
@@ -57,6 +62,11 @@ def apply_exclusions(
         The definition's exclusion rule names (reported even when they excluded nothing).
     excluded : str
         Column with the rule that excluded the row, empty when kept.
+    rows : Series of bool, optional
+        The answers to judge (default all); the others are neither kept nor counted.
+    columns : list of str, optional
+        The columns of ``kept`` (default all). With ``rows``, one copy of the answers is
+        made, not two (a million answers: 55 MB each).
 
     Returns
     -------
@@ -73,13 +83,21 @@ def apply_exclusions(
     >>> len(kept), int(summary.loc[0, "excluded"])
     (1, 1)
     """
+    judged = pd.Series(True, index=answers.index) if rows is None else rows
+    columns = list(answers.columns) if columns is None else columns
     if excluded in answers.columns:
-        reason = answers[excluded].fillna("").astype(str)
+        reason = answers.loc[judged, excluded].fillna("").astype(str)
         counts = reason[reason != ""].value_counts()
-        kept = answers.loc[reason == ""]
+        keep = judged.copy()
+        keep[judged] = (reason == "").to_numpy()
+        kept = answers.loc[keep, columns]
     else:
         counts = pd.Series(dtype="int64")
-        kept = answers
+        kept = (
+            answers
+            if rows is None and len(columns) == answers.shape[1]
+            else answers.loc[judged, columns]
+        )
     names = list(dict.fromkeys([*rules, *counts.index.tolist()]))
     known = rules_by_name()
     rows = []

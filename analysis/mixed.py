@@ -102,6 +102,11 @@ def model_data(
         logistic models and log(rt_ms) for ``log_rt`` (correct answers with rt_ms > 0).
         Answers without a response (timed out) are left out of every model.
     """
+    # The columns read, before the rows: a copy of every column was 68 MB for a million.
+    columns = list(
+        dict.fromkeys(["participant", item, audio, visual, intended, "response", "rt_ms"])
+    )
+    answers = answers[columns]
     answered = answers.loc[answers["response"].notna() & answers["response"].astype(str).ne("")]
     # Categoricals of the text, not strings: a string column of a million answers is 60 MB,
     # a categorical 1 to 2 MB, and the CSV R reads is the same text.
@@ -114,17 +119,25 @@ def model_data(
         }
     )
     response = text_of(answered["response"])
-    correct = same_text(response, text_of(answered[intended])).astype(int)
-    parts = [base.assign(model="correct", y=correct)]
+    correct = same_text(response, text_of(answered[intended])).astype(np.int8)
+    parts = [_model_rows(base, "correct", correct)]
     incongruent = ~same_text(base["audio"], base["visual"])
-    follows_voice = same_text(response[incongruent], base.loc[incongruent, "audio"]).astype(int)
-    parts.append(base.loc[incongruent].assign(model="dominance", y=follows_voice))
+    follows_voice = same_text(response[incongruent], base.loc[incongruent, "audio"])
+    parts.append(_model_rows(base.loc[incongruent], "dominance", follows_voice.astype(np.int8)))
     rt = pd.to_numeric(answered["rt_ms"], errors="coerce")
     timed = correct.astype(bool) & rt.gt(0)
-    parts.append(base.loc[timed].assign(model="log_rt", y=np.log(rt[timed])))
+    parts.append(_model_rows(base.loc[timed], "log_rt", np.log(rt[timed])))
     out = pd.concat(parts, ignore_index=True)
-    out["model"] = out["model"].astype("category")
     return out[["model", "y", "participant", "item", "audio", "visual"]]
+
+
+def _model_rows(base: pd.DataFrame, model: str, y: pd.Series) -> pd.DataFrame:
+    """Return ``base`` with the model's name (a categorical of every model's) and its y."""
+    # A string column of 2 million names and its conversion to a categorical took 180 MB.
+    names = pd.Categorical.from_codes(
+        np.full(len(base), list(FAMILIES).index(model), dtype=np.int8), categories=list(FAMILIES)
+    )
+    return base.assign(model=names, y=y)
 
 
 def spec_of(data: pd.DataFrame) -> pd.DataFrame:
@@ -212,7 +225,8 @@ def rt_table(answers: pd.DataFrame, *, audio: str, visual: str, intended: str) -
     >>> int(row["n"]), float(row["median_ms"]), float(row["iqr_ms"])
     (2, 200.0, 100.0)
     """
-    right = answers.loc[answers["response"].astype(str) == answers[intended].astype(str)]
+    answers = answers[list(dict.fromkeys([audio, visual, intended, "response", "rt_ms"]))]
+    right = answers.loc[same_text(text_of(answers["response"]), text_of(answers[intended]))]
     rt = pd.to_numeric(right["rt_ms"], errors="coerce")
     frame = pd.DataFrame(
         {"audio": right[audio].astype(str), "visual": right[visual].astype(str), "rt": rt}

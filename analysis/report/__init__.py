@@ -44,7 +44,7 @@ from analysis.coding import levels_of
 from analysis.definition import choice_labels, exclusion_rules, factor_levels, factor_roles
 from analysis.errors import AnalysisInputError
 from analysis.exclusions import apply_exclusions, judge_answers
-from analysis.io import ANALYSED_KINDS, ROLE_SCORED_KINDS, Study, read_export
+from analysis.io import ANALYSED_KINDS, ROLE_SCORED_KINDS, TIMESTAMP_COLUMNS, Study, read_export
 from analysis.modes import modes_of, shown
 from analysis.report.contract import CONTRACT, CONTRACT_CAPTIONS
 from analysis.report.inputs import Inputs, streams
@@ -132,7 +132,12 @@ def prepare(
     # Judged with the catch rows, which the catch rules read; counted without them.
     judged = judge_answers(study.answers, definition, study.participants)
     catch = is_catch(judged)
-    kept, excluded = apply_exclusions(judged.loc[~catch], exclusion_rules(definition))
+    # The timestamps are read by the screening only (analysis.io): left out of the answers
+    # kept and of every frame taken from them (30 MB for a million answers).
+    read = [c for c in judged.columns if c not in TIMESTAMP_COLUMNS]
+    kept, excluded = apply_exclusions(
+        judged, exclusion_rules(definition), rows=~catch, columns=read
+    )
     fc = kept.loc[kept["kind"].isin(ROLE_SCORED_KINDS)]
     declared = factor_levels(definition)
     levels = {f: declared.get(f) or levels_of(fc[f]) for f in roles.factors if f in study.answers}
@@ -239,12 +244,13 @@ def build(
     )
     inp.extra["models"] = models
     kept = inp.kept
-    analysed = kept.loc[kept["kind"].isin(ANALYSED_KINDS)]
+    # A count, not a frame: a copy of the analysed rows lived as long as the report (66 MB).
+    n_analysed = int(kept["kind"].isin(ANALYSED_KINDS).sum())
     slug = study.definition.slug if study.definition else str(study.answers["experiment"].iloc[0])
     writer.text(
         None,
         f"Study {slug}: {kept['participant'].nunique()} participants, "
-        f"{len(analysed)} answers analysed ({len(study.answers) - len(kept)} "
+        f"{n_analysed} answers analysed ({len(study.answers) - len(kept)} "
         "excluded). Seeds, resample counts and library versions are at the end.",
     )
     used = set(kept["kind"]) | set(study.definition.item_kinds if study.definition else ())
@@ -277,7 +283,7 @@ def build(
         "presentation_modes": list(inp.support.modes),
         "experiment": slug,
         "answers_in_export": len(study.answers),
-        "answers_analysed": len(analysed),
+        "answers_analysed": n_analysed,
         "participants": int(kept["participant"].nunique()),
         "reading_notes": list(study.notes),
         "left_out": writer.design_left_out,
