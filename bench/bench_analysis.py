@@ -226,6 +226,16 @@ def glmm(fc: pd.DataFrame, n_answers: int, folder: Path) -> None:
         f"mixed models on {len(part):,} answers ({', '.join(f'{m} {n:,}' for m, n in rows.items())}"
         f" rows): {glmm_s:.1f} s in Rscript (all converged: {converged})"
     )
+    if isinstance(table, pd.DataFrame):
+        for model, part_rows in table.groupby("model", sort=False):
+            failed = part_rows.loc[~part_rows["converged"].astype(bool), "term"].tolist()
+            singular = bool(part_rows["singular"].astype(bool).any())
+            messages = table.attrs.get("messages", {}).get(model, [])
+            print(
+                f"  {model}: {'converged' if not failed else 'not converged: ' + ', '.join(failed)}"
+                f"{'; singular (a variance at 0)' if singular else ''}"
+                + (f"; lme4: {' | '.join(messages)}" if messages else "")
+            )
 
 
 if __name__ == "__main__":
