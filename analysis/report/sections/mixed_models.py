@@ -23,8 +23,11 @@ METHOD = (
     "II: the interaction against the additive model, each main effect in the additive "
     "model. Rows `sd(participant)`, `sd(item)` give the random-intercept SDs. Columns "
     "`converged` and `singular` carry lme4's convergence check and its singular-fit test "
-    "(a variance estimated at 0). `models.R` with `models_data.csv` and `models_spec.csv` "
-    "in the report folder reproduces every number: run `Rscript models.R` there."
+    "(a variance estimated at 0); a fit whose check warns is restarted once from its own "
+    "estimates, its messages are printed below the table, and an LRT row's `converged` is "
+    "that of its two fits (fitted from the full model's estimates). `models.R` with "
+    "`models_data.csv` and `models_spec.csv` in the report folder reproduces every number: "
+    "run `Rscript models.R` there."
 )
 
 
