@@ -6,10 +6,10 @@ included (target: < 60 s on the 2-core machine), and its peak memory (target: < 
 (3) ``avlab compare`` of the export with itself and (4) ``avlab plan`` on it, each as a
 ratio to the report's time, and (5) the mixed-effects models (lme4 through Rscript) on
 100,000 of the answers, with whether every fit converged (per model: the terms whose fit did
-not, a singular fit, lme4's messages). The report (``read_export`` and ``build``) runs in a child process
-of its own, so that its peak resident memory (``VmHWM``) is the report's alone, not the
-simulation's; the imports' share is printed beside it. The report's time is measured without
-R (its models are timed on their own in (5)). Run from the project root:
+not, a singular fit, lme4's messages). The report (``read_export`` and ``build``) runs in
+a child process of its own, so that its peak resident memory (``VmHWM``) is the report's
+alone, not the simulation's; the imports' share is printed beside it. The report's time is
+measured without R (its models are timed on their own in (5)). Run from the project root:
 
     .venv/bin/python bench/bench_analysis.py [--answers 1000000] [--keep DIR]
 """
