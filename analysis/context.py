@@ -271,9 +271,13 @@ def stratified_permutation_g(
         raise AnalysisInputError(f"permutation test: no column(s) {missing} in the answers")
     c_levels = levels_of(df[context], context_levels)
     r_levels = levels_of(df[response], labels)
-    c = codes_of(df[context], c_levels, column=context)
-    r = codes_of(df[response], r_levels, column=response)
+    # Codes in the smallest type that holds them: as int64, these arrays and their sorted
+    # copies were 50 MB of the report's peak for a million answers.
+    code_type = np.int16 if max(len(c_levels), len(r_levels)) < 2**15 else np.int64
+    c = codes_of(df[context], c_levels, column=context).astype(code_type)
+    r = codes_of(df[response], r_levels, column=response).astype(code_type)
     block = df.groupby(list(strata), sort=False, observed=True).ngroup().to_numpy()
+    block = block.astype(np.int32) if len(block) < 2**31 else block
     shape = (len(c_levels), len(r_levels))
     observed = g_statistic(count_cells([c, r], shape))
     null = _permuted_g(c, r, block, shape, n_permutations, rng)
@@ -324,7 +328,7 @@ def _enumerated_tables(
 ) -> np.ndarray:
     n_cells = shape[0] * shape[1]
     cs, rs = c.reshape(-1, size), r.reshape(-1, size)
-    pair = cs * shape[1] + rs
+    pair = cs.astype(np.int64) * shape[1] + rs
     keys = np.zeros(len(pair), dtype=np.int64)
     for j in range(size):
         keys = keys * n_cells + pair[:, j]
@@ -333,7 +337,7 @@ def _enumerated_tables(
     perms = np.array(list(itertools.permutations(range(size))))
     contrib = np.zeros((len(first), len(perms), n_cells))
     for p, perm in enumerate(perms):
-        cells = c_t[:, perm] * shape[1] + r_t
+        cells = c_t[:, perm].astype(np.int64) * shape[1] + r_t
         for j in range(size):
             np.add.at(contrib[:, p, :], (np.arange(len(first)), cells[:, j]), 1.0)
     pvals = np.full(len(perms), 1.0 / len(perms))
