@@ -34,8 +34,8 @@ str_json <- function(x) {
 
 # The optimiser: bobyqa with room for 2e5 evaluations (lme4's FAQ for fits that stop at the
 # default limit). `derivs`: lme4's finite-difference gradient and Hessian at the optimum,
-# about 2 p^2 deviance evaluations for p parameters (648 for p = 18, more than half of a fit of
-# 100,000 answers): computed for the reported models (their convergence check and standard
+# about 2 p^2 deviance evaluations for p parameters (648 for p = 18, by estimate over a third
+# of a fit of 100,000 answers): computed for the reported models (their convergence check and standard
 # errors are lme4's), not for the models of the likelihood-ratio tests, of which only the
 # log-likelihood is read.
 control_of <- function(family, derivs) {
@@ -103,7 +103,7 @@ fit_one <- function(formula, family, d, derivs = TRUE, from = NULL) {
 
 # Type II: term T is tested in the model without every term that contains T (other than T).
 # Each distinct model is fitted once (the additive model serves both main effects and the
-# interaction), starting from the full model's estimates, without the derivatives.
+# interaction), without the derivatives.
 lrt_of <- function(formula, family, d, full) {
   fixed <- attr(terms(nobars(formula)), "term.labels")
   parts <- strsplit(fixed, ":", fixed = TRUE)
@@ -111,7 +111,10 @@ lrt_of <- function(formula, family, d, full) {
   fitted <- function(f) {
     key <- paste(deparse(f), collapse = " ")
     if (is.null(fits[[key]])) {
-      fits[[key]] <<- fit_one(f, family, d, derivs = FALSE, from = full$fit)
+      # From lme4's own start, not the full model's estimates: started there, bobyqa stopped
+      # on the flat likelihood of the rank-deficient dominance model at optima that moved
+      # the LRT's chi-square by 0.1 between runs of the same script.
+      fits[[key]] <<- fit_one(f, family, d, derivs = FALSE)
       trouble <- fits[[key]]$messages[convergence_trouble(fits[[key]]$messages)]
       if (length(trouble)) notes <<- c(notes, paste0("LRT fit of ", key, ": ", trouble))
     }

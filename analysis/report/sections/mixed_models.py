@@ -25,7 +25,7 @@ METHOD = (
     "`converged` and `singular` carry lme4's convergence check and its singular-fit test "
     "(a variance estimated at 0); a fit whose check warns is restarted once from its own "
     "estimates, its messages are printed below the table, and an LRT row's `converged` is "
-    "that of its two fits (fitted from the full model's estimates). `models.R` with "
+    "that of its two fits. `models.R` with "
     "`models_data.csv` and `models_spec.csv` in the report folder reproduces every number: "
     "run `Rscript models.R` there."
 )
