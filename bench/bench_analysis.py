@@ -5,10 +5,11 @@ Prints (1) the confusion matrix time against a bare ``pandas.crosstab`` on the s
 included (target: < 60 s on the 2-core machine), and its peak memory (target: < 500 MB),
 (3) ``avlab compare`` of the export with itself and (4) ``avlab plan`` on it, each as a
 ratio to the report's time, and (5) the mixed-effects models (lme4 through Rscript) on
-100,000 of the answers. The report (``read_export`` and ``build``) runs in a child process
-of its own, so that its peak resident memory (``VmHWM``) is the report's alone, not the
-simulation's; the imports' share is printed beside it. The report's time is measured without
-R (its models are timed on their own in (5)). Run from the project root:
+100,000 of the answers, with whether every fit converged (per model: the terms whose fit did
+not, a singular fit, lme4's messages). The report (``read_export`` and ``build``) runs in
+a child process of its own, so that its peak resident memory (``VmHWM``) is the report's
+alone, not the simulation's; the imports' share is printed beside it. The report's time is
+measured without R (its models are timed on their own in (5)). Run from the project root:
 
     .venv/bin/python bench/bench_analysis.py [--answers 1000000] [--keep DIR]
 """
@@ -226,6 +227,16 @@ def glmm(fc: pd.DataFrame, n_answers: int, folder: Path) -> None:
         f"mixed models on {len(part):,} answers ({', '.join(f'{m} {n:,}' for m, n in rows.items())}"
         f" rows): {glmm_s:.1f} s in Rscript (all converged: {converged})"
     )
+    if isinstance(table, pd.DataFrame):
+        for model, part_rows in table.groupby("model", sort=False):
+            failed = part_rows.loc[~part_rows["converged"].astype(bool), "term"].tolist()
+            singular = bool(part_rows["singular"].astype(bool).any())
+            messages = table.attrs.get("messages", {}).get(model, [])
+            print(
+                f"  {model}: {'converged' if not failed else 'not converged: ' + ', '.join(failed)}"
+                f"{'; singular (a variance at 0)' if singular else ''}"
+                + (f"; lme4: {' | '.join(messages)}" if messages else "")
+            )
 
 
 if __name__ == "__main__":
