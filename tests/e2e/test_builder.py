@@ -12,6 +12,11 @@ very trials and clips of the shipped study. The files the patterns need are list
 form; they are uploaded, a trial is previewed (a pilot), an open link is answered by a
 participant (three trials in the browser, the rest through the API), and the export and the
 report come out complete. The builder is photographed at 1280 and 390 px.
+
+The MOS study's own participants, export and report are not run again here: a MOS study made
+from the same template is answered by mouse, keys and touch, exported and reported in
+tests/e2e/test_kind_rating.py and its report in tests/analysis/test_ratings_report.py (one
+browser run per kind keeps the suite under 15 minutes).
 """
 
 from __future__ import annotations
