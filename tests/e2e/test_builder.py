@@ -14,8 +14,8 @@ participant (three trials in the browser, the rest through the API), and the exp
 report come out complete. The builder is photographed at 1280 and 390 px.
 
 The MOS study's own participants, export and report are not run again here: a MOS study made
-from the same template is answered by mouse, keys and touch, exported and reported in
-tests/e2e/test_kind_rating.py and its report in tests/analysis/test_ratings_report.py (one
+from the same template is answered by mouse, keys and touch and exported in
+tests/e2e/test_kind_rating.py, and reported in tests/analysis/test_ratings_report.py (one
 browser run per kind keeps the suite under 15 minutes).
 """
 
