@@ -16,8 +16,8 @@ from flask_login import login_required
 from werkzeug.wrappers import Response
 
 from app.experimenter import bp
-from app.experimenter.common import actor, ip, note, page, store, study
-from app.experimenter.studies import definition_text, template_text
+from app.experimenter.common import page, study
+from app.experimenter.studies import create_posted, save_posted, template_text
 from app.extensions import db
 from app.refusals import BadRequest
 from app.services import studies
@@ -110,17 +110,10 @@ def new_builder() -> tuple[str, int] | Response:
             # The chooser answers an unknown name (404, naming it, beside those there are).
             return redirect(url_for("experimenter.new_study", template=chosen), code=303)
     if request.method == "POST":
-        text = definition_text()
-        try:
-            experiment = studies.create_study(
-                db.session, text, owner=actor(), store=store(), ip=ip()
-            )
-        except DefinitionError as exc:
-            db.session.rollback()
-            error = exc
-        else:
-            note("console.flash.created", slug=experiment.slug)
-            return redirect(url_for("experimenter.media", slug=experiment.slug), code=303)
+        text, outcome = create_posted(text)
+        if isinstance(outcome, Response):
+            return outcome
+        error = outcome
     return _builder_page(text, error, action=url_for("experimenter.new_builder"), chosen=chosen)
 
 
@@ -133,20 +126,10 @@ def study_builder(slug: str) -> tuple[str, int] | Response:
     experiment = study(slug, "editor", writable=True)
     text, error = experiment.definition_yaml, None
     if posting:
-        text = definition_text()
-        try:
-            saved = studies.save_definition(
-                db.session, experiment, text, actor=actor(), store=store(), ip=ip()
-            )
-        except DefinitionError as exc:
-            db.session.rollback()
-            error = exc
-        else:
-            if saved.new_version:
-                note("console.flash.new_version", version=saved.experiment.definition_version)
-            else:
-                note("console.flash.saved")
-            return redirect(url_for("experimenter.study_builder", slug=slug), code=303)
+        text, outcome = save_posted(experiment, text, "experimenter.study_builder")
+        if isinstance(outcome, Response):
+            return outcome
+        error = outcome
     return _builder_page(
         text,
         error,

@@ -62,6 +62,41 @@ def definition_text() -> str:
     return request.form.get("definition", "").replace("\r\n", "\n")
 
 
+def create_posted(text: str) -> tuple[str, Response | DefinitionError]:
+    """Create a study from the posted definition (the YAML editor's and the builder's New
+    study): the text and a redirect to its media page, or the text and why it was refused
+    (nothing stored). ``text`` is what the page showed, kept if nothing readable was sent."""
+    try:
+        text = definition_text()
+        experiment = studies.create_study(db.session, text, owner=actor(), store=store(), ip=ip())
+    except DefinitionError as exc:
+        db.session.rollback()
+        return text, exc
+    note("console.flash.created", slug=experiment.slug)
+    return text, redirect(url_for("experimenter.media", slug=experiment.slug), code=303)
+
+
+def save_posted(
+    experiment: Experiment, text: str, endpoint: str
+) -> tuple[str, Response | DefinitionError]:
+    """Save the posted definition of a study (the definition page's and the builder's): the
+    text and a redirect back to ``endpoint``, or the text and why it was refused (nothing
+    stored; a new version once people have started)."""
+    try:
+        text = definition_text()
+        saved = studies.save_definition(
+            db.session, experiment, text, actor=actor(), store=store(), ip=ip()
+        )
+    except DefinitionError as exc:
+        db.session.rollback()
+        return text, exc
+    if saved.new_version:
+        note("console.flash.new_version", version=saved.experiment.definition_version)
+    else:
+        note("console.flash.saved")
+    return text, redirect(url_for(endpoint, slug=experiment.slug), code=303)
+
+
 def template_text(name: str) -> str:
     """Return the YAML of the shipped template ``name`` with a slug free on this instance."""
     # Slugs are unique over every study, archived and other people's included.
@@ -91,17 +126,10 @@ def new_study() -> tuple[str, int] | Response:
             # asked for is shown beside the templates there are.
             chosen, unknown = None, chosen
     if request.method == "POST":
-        try:
-            text = definition_text()
-            experiment = studies.create_study(
-                db.session, text, owner=actor(), store=store(), ip=ip()
-            )
-        except DefinitionError as exc:
-            db.session.rollback()
-            error = exc
-        else:
-            note("console.flash.created", slug=experiment.slug)
-            return redirect(url_for("experimenter.media", slug=experiment.slug), code=303)
+        text, outcome = create_posted(text)
+        if isinstance(outcome, Response):
+            return outcome
+        error = outcome
     return page(
         "new.html",
         text=text,
@@ -136,20 +164,10 @@ def definition(slug: str) -> tuple[str, int] | Response:
     experiment = study(slug, "editor" if posting else "viewer", writable=posting)
     text, error = experiment.definition_yaml, None
     if request.method == "POST":
-        text = definition_text()
-        try:
-            saved = studies.save_definition(
-                db.session, experiment, text, actor=actor(), store=store(), ip=ip()
-            )
-        except DefinitionError as exc:
-            db.session.rollback()
-            error = exc
-        else:
-            if saved.new_version:
-                note("console.flash.new_version", version=saved.experiment.definition_version)
-            else:
-                note("console.flash.saved")
-            return redirect(url_for("experimenter.definition", slug=slug), code=303)
+        text, outcome = save_posted(experiment, text, "experimenter.definition")
+        if isinstance(outcome, Response):
+            return outcome
+        error = outcome
     return page(
         "definition.html",
         text=text,
